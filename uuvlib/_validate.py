@@ -1,0 +1,98 @@
+"""Input checks shared by the whole package.
+
+Every public constructor and function checks its arguments here, so that a bad
+value gives a ``ValueError`` (or ``TypeError``) that names the parameter and its
+allowed range, instead of a traceback from deep inside numpy.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+
+def _describe(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def real_scalar(name: str, value, *, low=None, high=None, low_open=False,
+                high_open=False, unit: str = "") -> float:
+    """Return ``value`` as a float after checking it is a finite real in range.
+
+    ``low``/``high`` are inclusive unless ``low_open``/``high_open``.
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+        if isinstance(value, np.ndarray) and value.ndim == 0:
+            value = value.item()
+        else:
+            raise TypeError(f"{name} must be a real number{_range_text(low, high, low_open, high_open, unit)}; "
+                            f"got {type(value).__name__} {_describe(value)}")
+    x = float(value)
+    _check_range(name, np.asarray(x), low, high, low_open, high_open, unit, value)
+    return x
+
+
+def _range_text(low, high, low_open, high_open, unit) -> str:
+    u = f" {unit}" if unit else ""
+    if low is not None and high is not None:
+        lo = "(" if low_open else "["
+        hi = ")" if high_open else "]"
+        return f" in {lo}{low:g}, {high:g}{hi}{u}"
+    if low is not None:
+        return f" {'>' if low_open else '>='} {low:g}{u}"
+    if high is not None:
+        return f" {'<' if high_open else '<='} {high:g}{u}"
+    return f" (finite{u})" if u else " (finite)"
+
+
+def _check_range(name, arr, low, high, low_open, high_open, unit, original):
+    allowed = _range_text(low, high, low_open, high_open, unit)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite{allowed}; got {_describe(original)}")
+    bad = np.zeros(arr.shape, dtype=bool)
+    if low is not None:
+        bad |= (arr <= low) if low_open else (arr < low)
+    if high is not None:
+        bad |= (arr >= high) if high_open else (arr > high)
+    if np.any(bad):
+        raise ValueError(f"{name} must be{allowed}; got {_describe(original)}")
+
+
+def real_array(name: str, value, *, shape=None, low=None, high=None, low_open=False,
+               high_open=False, unit: str = "", ndim=None) -> np.ndarray:
+    """Return ``value`` as a float array after checking type, shape and range.
+
+    ``shape`` may contain ``None`` for "any length"; ``ndim`` restricts the
+    number of dimensions when ``shape`` is not given.
+    """
+    if isinstance(value, (str, bytes, dict, set)) or value is None:
+        raise TypeError(f"{name} must be a real number or array of numbers; got {type(value).__name__}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a real number or array of numbers; got {_describe(value)}") from None
+    if shape is not None:
+        ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))
+        if not ok:
+            want = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+            raise ValueError(f"{name} must have shape {want}; got shape {arr.shape}")
+    elif ndim is not None and arr.ndim not in ((ndim,) if isinstance(ndim, int) else ndim):
+        raise ValueError(f"{name} must have {ndim} dimension(s); got shape {arr.shape}")
+    _check_range(name, arr, low, high, low_open, high_open, unit, value)
+    return arr
+
+
+def positive(name, value, unit=""):
+    return real_scalar(name, value, low=0.0, low_open=True, unit=unit)
+
+
+def nonnegative(name, value, unit=""):
+    return real_scalar(name, value, low=0.0, unit=unit)
+
+
+def choice(name, value, options):
+    if value not in options:
+        raise ValueError(f"{name} must be one of {', '.join(repr(o) for o in options)}; got {_describe(value)}")
+    return value

@@ -1,0 +1,446 @@
+"""Section 6 (LQR with integrator) and sections 8-9 (observer-based MRAC).
+
+Augmented state of section 9.1.1: ``x = (x_I, p, v)`` with
+``x_I' = p - y_c``; the reference enters only through the integrator,
+``B_ref = (-1, 0, 0)^T``.  Linearized at ``v = 0`` the drag terms vanish, so
+
+``A = [[0, 1, 0], [0, 0, 1], [0, 0, 0]]``,  ``B = (0, 0, b)^T``,  ``b = alpha/m``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _validate as V
+from .controllers import ANTIWINDUP, Controller, sat
+
+#: State matrix of the integrator-augmented model, section 9.1.1.
+A_AUG = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
+#: Reference input matrix, section 9.1.1.
+B_REF = np.array([-1.0, 0.0, 0.0])
+#: The notes' weights, section 9.1.2.
+Q_NOTES = np.diag([2.0, 0.0, 200.0])
+R_NOTES = 0.02
+
+
+def _weights(Q, R):
+    Q = np.asarray(Q, dtype=float) if not np.isscalar(Q) else Q
+    if np.ndim(Q) == 1:
+        Q = np.diag(V.real_array("Q", Q, shape=(3,), low=0.0))
+    Q = V.real_array("Q", Q, shape=(3, 3))
+    if not np.allclose(Q, Q.T) or np.min(np.linalg.eigvalsh((Q + Q.T) / 2)) < -1e-12:
+        raise ValueError("Q must be a symmetric positive semidefinite 3x3 matrix (or a length-3 diagonal >= 0)")
+    R = V.positive("R", R, "1/N^2")
+    return Q, R
+
+
+def b_matrix(b):
+    """``B = (0, 0, b)^T`` as a (3, 1) array."""
+    return np.array([[0.0], [0.0], [float(b)]])
+
+
+def lqr_gain(b, Q=Q_NOTES, R=R_NOTES):
+    """LQR gain ``K`` (shape (3,)) of the augmented model with ``B = (0, 0, b)^T``.
+
+    Minimizes ``int x^T Q x + R u^2 dt`` (section 8.2) with ``control.lqr``.
+
+    Parameters
+    ----------
+    b : float, 1/kg
+        Input gain; ``alpha/m = 0.08`` for the notes' vehicle.
+    Q : (3, 3) or (3,) array_like
+    R : float
+    """
+    import control as ct
+
+    b = V.positive("b", b, "1/kg")
+    Q, R = _weights(Q, R)
+    try:
+        K, _, _ = ct.lqr(A_AUG, b_matrix(b), Q, R)
+    except Exception as exc:  # python-control raises when (A, Q) is not detectable
+        raise ValueError(f"no stabilizing LQR gain for Q={Q.tolist()}, R={R}: {exc}. "
+                         "Q[0, 0] (the weight on the integral of the error) must be > 0") from None
+    return np.asarray(K, dtype=float).ravel()
+
+
+class LQR(Controller):
+    """LQR with integrator, section 6 (the listing) on the model of section 9.1.
+
+    ``x = (x_I, p, v)``, ``x_I = int (p - r) dt`` by the trapezoidal rule,
+    ``T = -K x`` saturated at ``T_max``, ``K = lqr(A, B, Q, R)`` with
+    ``B = (0, 0, alpha/m)^T`` from the believed parameters.
+
+    Parameters
+    ----------
+    model : VehicleParams
+    Ts : float, s
+    Q : (3, 3) or (3,) array_like
+        State weight; default the notes' ``diag(2, 0, 200)``.
+    R : float
+        Input weight; default the notes' ``1/T_max = 0.02``.
+    antiwindup : {"back-calculation", "notes", "none"}
+        "back-calculation" (default): ``x_I += Ts/K_1 (T_unsat - T)``.
+        "notes": the listing's ``x_I += Ts/K_1 (T - T_unsat)``, whose sign
+        feeds windup (ERRATA.md, E4).  "none": plain integrator.
+
+    Notes
+    -----
+    With the notes' weights and ``b = 0.08`` the gain is the printed
+    ``K = (10.0000, 45.9539, 105.5881)`` and the closed-loop poles are -8 and
+    -0.224 +- 0.224j: a 1 m step settles (2 %) in about 17 s.  Because the
+    reference enters only through the integrator there is no proportional kick.
+    """
+
+    name = "LQR"
+    gain_names = ("Q", "R", "antiwindup")
+    internals = ("integrator",)
+
+    def __init__(self, model, Ts=0.01, Q=Q_NOTES, R=R_NOTES, antiwindup="back-calculation"):
+        super().__init__(model, Ts)
+        self.Q, self.R = _weights(Q, R)
+        self.antiwindup = V.choice("antiwindup", antiwindup, ANTIWINDUP)
+        self.K = lqr_gain(self.model.b, self.Q, self.R)
+        self._k = tuple(float(k) for k in self.K)
+        self.reset()
+
+    def reset(self):
+        super().reset()
+        self.integrator = 0.0
+        self.error_d1 = 0.0
+
+    def _integrate(self, error):
+        # x_I' = p - y_c, trapezoidal rule
+        self.integrator = self.integrator + (self.Ts / 2.0) * (error + self.error_d1)
+        self.error_d1 = error
+
+    def _antiwindup(self, T_unsat, T):
+        k1 = self._k[0]
+        if k1 != 0.0:
+            if self.antiwindup == "back-calculation":
+                # x_I += Ts/K_1 (T_unsat - T): with T = -K_1 x_I + ..., pulls T_unsat toward T
+                self.integrator = self.integrator + (self.Ts / k1) * (T_unsat - T)
+            elif self.antiwindup == "notes":
+                # section 6 listing verbatim
+                self.integrator = self.integrator + (self.Ts / k1) * (T - T_unsat)
+
+    def update(self, x, r):
+        p, v = x
+        self._integrate(p - r)
+        k1, k2, k3 = self._k
+        # u = -K x,  x = (x_I, p, v)
+        T_unsat = -(k1 * self.integrator + k2 * p + k3 * v)
+        T = sat(T_unsat, self.model.T_max)
+        self._antiwindup(T_unsat, T)
+        self.signals = {"integrator": self.integrator}
+        return T
+
+
+# ---------------------------------------------------------------------------
+# Sections 8-9: observer-based MRAC
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class MRACDesign:
+    """Steps 2-3 of section 8 for ``B = (0, 0, b)^T``.
+
+    Attributes
+    ----------
+    b : float
+    K : (3,) LQR gain, ``u_lqr = -K x``
+    A_ref : (3, 3) ``A - B K``
+    P_nu : (3, 3) solution of ``P A_ref^T + A_ref P - P R_nu^-1 P + Q_nu = 0``   (9)
+    L_nu : (3, 3) observer gain ``P_nu R_nu^-1``   (8)
+    Q_nu, R_nu : (3, 3) ``Q_0 + (nu+1)/nu I`` and ``nu/(nu+1) I``
+    poles : closed-loop poles of ``A_ref``
+    """
+
+    b: float
+    Q: np.ndarray
+    R: float
+    nu: float
+    Q0: np.ndarray
+    K: np.ndarray
+    A_ref: np.ndarray
+    Q_nu: np.ndarray
+    R_nu: np.ndarray
+    P_nu: np.ndarray
+    L_nu: np.ndarray
+    poles: np.ndarray
+
+    @property
+    def B(self):
+        return b_matrix(self.b)
+
+
+def mrac_design(b=0.08, Q=Q_NOTES, R=R_NOTES, nu=1e-3, Q0=None) -> MRACDesign:
+    """LQR baseline and observer-like reference model, section 8 steps 2-3.
+
+    Parameters
+    ----------
+    b : float, 1/kg
+        Input gain in ``B = (0, 0, b)^T``.  ``alpha/m = 0.08`` reproduces the
+        printed ``K``; ``b = 1`` reproduces the printed ``A_ref``, ``P_nu`` and
+        ``L_nu`` (ERRATA.md, E9).
+    Q, R : LQR weights (section 9.1.2 values by default).
+    nu : float, > 0
+        LTR-like tuning parameter of section 8.3 (0.001 in section 9.1.3).
+    Q0 : (3, 3) array_like, optional
+        Design matrix in ``Q_nu``; the printed ``P_nu`` is reproduced by
+        ``Q0 = 0`` (the default), which the notes do not state.
+
+    Returns
+    -------
+    MRACDesign
+
+    Examples
+    --------
+    >>> d = mrac_design(b=0.08)
+    >>> d.K.round(4)
+    array([ 10.    ,  45.9539, 105.5881])
+    """
+    import control as ct
+
+    b = V.positive("b", b, "1/kg")
+    Q, R = _weights(Q, R)
+    nu = V.positive("nu", nu)
+    Q0 = np.zeros((3, 3)) if Q0 is None else V.real_array("Q0", Q0, shape=(3, 3))
+    K = lqr_gain(b, Q, R)
+    # A_ref = A - B K_lqr
+    A_ref = A_AUG - b_matrix(b) @ K[None, :]
+    eye = np.eye(3)
+    # Q_nu = Q_0 + (nu+1)/nu I,  R_nu = nu/(nu+1) I
+    Q_nu = Q0 + (nu + 1.0) / nu * eye
+    R_nu = nu / (nu + 1.0) * eye
+    # P A_ref^T + A_ref P - P R_nu^-1 P + Q_nu = 0  is the CARE of (A_ref^T, I)
+    P_nu, _, _ = ct.care(A_ref.T, eye, Q_nu, R_nu)
+    P_nu = (P_nu + P_nu.T) / 2.0
+    # L_nu = P_nu R_nu^-1
+    L_nu = P_nu @ np.linalg.inv(R_nu)
+    return MRACDesign(b=b, Q=Q, R=R, nu=nu, Q0=Q0, K=K, A_ref=A_ref, Q_nu=Q_nu, R_nu=R_nu,
+                      P_nu=P_nu, L_nu=L_nu, poles=np.linalg.eigvals(A_ref))
+
+
+def proj(theta, y, theta_max, eps=0.1, variant="derived"):
+    """Element-wise projection operator, equations (11)-(12).
+
+    ``f_i = ((1 + eps) Theta_i^2 - Theta_max_i^2) / (eps Theta_max_i^2)``;
+    ``proj_i = (1 - f_i) y_i`` where ``f_i > 0`` (i.e.
+    ``|Theta_i| > Theta_max_i / sqrt(1 + eps)``) and ``y_i Theta_i > 0``,
+    otherwise ``y_i``.  The factor falls continuously from 1 at the inner
+    edge to 0 at ``|Theta_i| = Theta_max_i``.
+
+    Parameters
+    ----------
+    theta, y : array_like, shape (N,) or (..., N)
+    theta_max : array_like, shape (N,), > 0
+    eps : float, > 0
+        Width of the transition region.
+    variant : {"derived", "notes"}
+        "notes" uses the printed threshold ``Theta_max/sqrt(1 + eps^2)``,
+        where ``1 - f`` jumps (ERRATA.md, E10).
+    """
+    theta = np.asarray(theta, dtype=float)
+    y = np.asarray(y, dtype=float)
+    tmax = np.asarray(theta_max, dtype=float)
+    tm2 = tmax * tmax
+    # f(Theta) = ((1 + eps) Theta^2 - Theta_max^2) / (eps Theta_max^2)
+    f = ((1.0 + eps) * theta * theta - tm2) / (eps * tm2)
+    if variant == "derived":
+        edge = f > 0.0
+    else:
+        edge = np.abs(theta) >= tmax / np.sqrt(1.0 + eps * eps)
+    active = edge & (y * theta > 0.0)
+    return np.where(active, (1.0 - f) * y, y)
+
+
+def dead_zone(e_norm, e0, delta):
+    """``mu(||e||) = max(0, min(1, (||e|| - delta e0) / ((1 - delta) e0)))``; 1 when ``e0 = 0``."""
+    if e0 == 0.0:
+        return 1.0
+    return np.clip((e_norm - delta * e0) / ((1.0 - delta) * e0), 0.0, 1.0)
+
+
+def _foh_matrices(A, B, h):
+    """First-order-hold discretization of ``z' = A z + B w``, ``w`` linear over ``h``.
+
+    ``z_1 = Phi z_0 + Gamma_1 w_0 + Gamma_2 (w_1 - w_0)``, from the matrix
+    exponential of ``[[A h, B h, 0], [0, 0, I], [0, 0, 0]]``.
+    """
+    from scipy.linalg import expm
+
+    n, m = B.shape
+    M = np.zeros((n + 2 * m, n + 2 * m))
+    M[:n, :n] = A * h
+    M[:n, n:n + m] = B * h
+    M[n:n + m, n + m:] = np.eye(m)
+    E = expm(M)
+    return E[:n, :n], E[:n, n:n + m], E[:n, n + m:]
+
+
+class MRAC(LQR):
+    """Observer-based model reference adaptive control, sections 8-9.
+
+    Plant (section 9.1.1): ``x' = A x + B Lambda (u + Theta_d^T Phi_d) + B_ref y_c``.
+    Control: ``u = u_lqr + u_ad``, ``u_lqr = -K x``,
+    ``u_ad = -Theta_hat^T Phi``, ``Phi = (u_lqr, v|v|, v|v|^3)``.
+    Reference model (7): ``x_ref' = A_ref x_ref + B_ref y_c + L_nu (x - x_ref)``.
+    Adaptive law (10): ``Theta_hat' = Proj(Theta_hat, Gamma Phi mu(||e||) e^T P_nu^-1 B)``
+    with **e = x - x_ref**.
+
+    With that sign, ``e' = (A_ref - L_nu) e - B Lambda dTheta^T Phi`` and
+    ``V = e^T P_nu^-1 e + Lambda dTheta^T Gamma^-1 dTheta`` has
+    ``V' = -e^T (P_nu^-1 Q_nu P_nu^-1 + R_nu^-1) e <= 0``
+    (``dTheta = Theta_hat - Theta*``; see :meth:`ideal_theta`).
+
+    Parameters
+    ----------
+    model : VehicleParams
+    Ts : float, s
+    Q, R : LQR weights (the notes' by default)
+    nu : float, > 0 (0.001)
+    Gamma : (3, 3) or (3,) or float, > 0
+        Adaptation gains.  Default ``diag(1e3, 1e6, 1e7)``.  With
+        ``L_nu ~ 1000 I`` the error ``e`` is of order 1e-4 and the adaptation
+        rate scales like ``Gamma b^2 |Phi|^2 / 1000``: the notes' ``Gamma = 10 I``
+        leaves ``Theta_hat`` where it started for minutes (ERRATA.md, E12).  The
+        default moves the estimates toward ``Theta*`` within a few square-wave
+        periods while all 16 corners and the saturating steps stay stable.
+    theta_max : (3,) array_like, > 0
+        Projection bounds ``|Theta_i| <= Theta_max_i``.  Default (2, 60, 40),
+        which contains the ideal values of every +-20 % vehicle; the notes'
+        ``Theta_max = 2`` does not (ERRATA.md, E11).
+    eps : float, > 0
+        Projection transition width (0.1).
+    e0, delta : float
+        Dead zone ``mu(||e||)``; ``e0 = 0`` (default, as in section 9.1.4)
+        switches it off.
+    b : float, optional
+        The ``b`` of ``B = (0, 0, b)^T`` used for design.  Default
+        ``alpha/m`` of the believed model, so that ``Lambda ~ 1`` and the
+        printed ``K`` is the baseline (ERRATA.md, E9).
+    hedge : bool
+        Add ``B (T - T_unsat)`` to the reference model so that thrust
+        saturation is not mistaken for model error (default True).
+    antiwindup : as for :class:`LQR`, on ``x_I``.
+
+    Notes
+    -----
+    The reference model's observer gain ``L_nu ~ 1000 I`` is far too stiff for
+    forward Euler at ``Ts = 0.01``; it is integrated exactly with a first-order
+    hold on ``(y_c, x)`` between samples.  ``Theta_hat`` uses forward Euler and
+    is then clipped to ``+-Theta_max``.  ``x_ref`` starts at the first measured
+    ``x`` (``e(0) = 0``) and ``Theta_hat(0) = 0``.
+    """
+
+    name = "MRAC"
+    gain_names = ("Q", "R", "nu", "Gamma", "theta_max", "eps", "e0", "delta", "b", "hedge", "antiwindup")
+    internals = ("integrator", "x_ref", "theta_hat", "u_ad", "e")
+
+    def __init__(self, model, Ts=0.01, Q=Q_NOTES, R=R_NOTES, nu=1e-3, Gamma=(1e3, 1e6, 1e7),
+                 theta_max=(2.0, 60.0, 40.0), eps=0.1, e0=0.0, delta=0.5, b=None, hedge=True,
+                 antiwindup="back-calculation"):
+        Controller.__init__(self, model, Ts)
+        self.Q, self.R = _weights(Q, R)
+        self.antiwindup = V.choice("antiwindup", antiwindup, ANTIWINDUP)
+        self.nu = V.positive("nu", nu)
+        G = np.asarray(Gamma, dtype=float) if not isinstance(Gamma, (str, bytes)) else Gamma
+        if np.ndim(G) == 0:
+            G = V.positive("Gamma", Gamma) * np.eye(3)
+        elif np.ndim(G) == 1:
+            G = np.diag(V.real_array("Gamma", Gamma, shape=(3,), low=0.0, low_open=True))
+        G = V.real_array("Gamma", G, shape=(3, 3))
+        if not np.allclose(G, G.T) or np.min(np.linalg.eigvalsh(G)) <= 0:
+            raise ValueError("Gamma must be a symmetric positive definite 3x3 matrix, a length-3 diagonal > 0, or a float > 0")
+        self.Gamma = G
+        self.theta_max = V.real_array("theta_max", theta_max, shape=(3,), low=0.0, low_open=True)
+        self.eps = V.positive("eps", eps)
+        self.e0 = V.nonnegative("e0", e0)
+        self.delta = V.real_scalar("delta", delta, low=0.0, high=1.0, high_open=True)
+        self.b = self.model.b if b is None else V.positive("b", b, "1/kg")
+        self.hedge = bool(hedge)
+        self.design = d = mrac_design(self.b, self.Q, self.R, self.nu)
+        self.K = d.K
+        self._k = tuple(float(k) for k in d.K)
+        # P_nu^-1 B, the direction of e in the adaptive law
+        self._PinvB = np.linalg.solve(d.P_nu, d.B).ravel()
+        # reference model (7) plus hedging: z' = A_o z + B_w w + B dT,
+        # w = (y_c, x_I, p, v) on a first-order hold, dT = T - T_unsat held
+        A_o = d.A_ref - d.L_nu
+        B_all = np.hstack([B_REF[:, None], d.L_nu, d.B])
+        self._Phi, G1, G2 = _foh_matrices(A_o, B_all, self.Ts)
+        self._Gw0, self._Gw1 = (G1 - G2)[:, :4].T.copy(), G2[:, :4].T.copy()
+        self._GdT = G1[:, 4].copy()
+        self._PhiT = self._Phi.T.copy()
+        self._GammaT = self.Gamma.T.copy()
+        self.reset()
+
+    def reset(self):
+        LQR.reset(self)
+        self.x_ref = None
+        self.theta_hat = np.zeros(3)
+        self._w_prev = None
+        self._dT_prev = None
+
+    def ideal_theta(self, truth):
+        """``Theta* = (1 - 1/Lambda, -mu1/alpha, -mu2/alpha)`` of the true vehicle.
+
+        With ``Lambda = (alpha/m)/b``, ``Theta*`` makes ``B Lambda (u + Theta_d^T Phi_d)``
+        equal ``B u_lqr``: the closed loop then *is* the reference model.
+        Returns shape (3,) or (n, 3) for a batch.
+        """
+        lam = truth.b / self.b
+        th = np.stack(np.broadcast_arrays(1.0 - 1.0 / lam, -truth.mu1 / truth.alpha, -truth.mu2 / truth.alpha), axis=-1)
+        return th
+
+    def lyapunov(self, truth, e, theta_hat):
+        """``V = e^T P_nu^-1 e + Lambda dTheta^T Gamma^-1 dTheta`` (section 8 analysis)."""
+        e = np.asarray(e, dtype=float)
+        d = np.asarray(theta_hat, dtype=float) - self.ideal_theta(truth)
+        lam = np.asarray(truth.b / self.b)
+        Pinv = np.linalg.inv(self.design.P_nu)
+        Ginv = np.linalg.inv(self.Gamma)
+        return (np.einsum("...i,ij,...j->...", e, Pinv, e)
+                + lam * np.einsum("...i,ij,...j->...", d, Ginv, d))
+
+    def update(self, x, r):
+        p, v = x
+        self._integrate(p - r)
+        # x = (x_I, p, v)
+        x_now = np.stack(np.broadcast_arrays(self.integrator, p, v), axis=-1)   # (3,) or (n, 3)
+        r_col = np.broadcast_to(r, x_now.shape[:-1] + (1,))
+        w_now = np.concatenate([r_col, x_now], axis=-1)
+        if self.x_ref is None:
+            # first sample after reset: x_ref = x, Theta_hat = 0
+            self.x_ref = x_now.copy()
+            self.theta_hat = np.zeros_like(x_now)
+        else:
+            # x_ref' = A_ref x_ref + B_ref y_c + L_nu (x - x_ref) [+ B dT], exact over one sample
+            self.x_ref = (self.x_ref @ self._PhiT + self._w_prev @ self._Gw0 + w_now @ self._Gw1
+                          + self._dT_prev[..., None] * self._GdT)
+        k1, k2, k3 = self._k
+        # u_lqr = -K x
+        u_lqr = -(k1 * self.integrator + k2 * p + k3 * v)
+        av = np.abs(v)
+        # Phi = (u_lqr, v|v|, v|v|^3)
+        Phi = np.stack(np.broadcast_arrays(u_lqr, v * av, v * av ** 3), axis=-1)
+        th = self.theta_hat
+        # u_ad = -Theta_hat^T Phi
+        u_ad = -np.sum(th * Phi, axis=-1)
+        T_unsat = u_lqr + u_ad
+        T = sat(T_unsat, self.model.T_max)
+        # e = x - x_ref
+        e = x_now - self.x_ref
+        mu = dead_zone(np.sqrt(np.sum(e * e, axis=-1)), self.e0, self.delta)
+        # Theta_hat' = Proj(Theta_hat, Gamma Phi mu(||e||) e^T P_nu^-1 B)      (10)
+        y = (Phi @ self._GammaT) * (mu * (e @ self._PinvB))[..., None]
+        self.theta_hat = np.clip(th + self.Ts * proj(th, y, self.theta_max, self.eps),
+                                 -self.theta_max, self.theta_max)
+        self._antiwindup(T_unsat, T)
+        # inputs held over the next sample: hedging tells the reference model about saturation
+        self._dT_prev = np.asarray(T - T_unsat if self.hedge else 0.0 * T_unsat, dtype=float)
+        w_now[..., 1] = self.integrator
+        self._w_prev = w_now
+        self.signals = {"integrator": self.integrator, "x_ref": self.x_ref,
+                        "theta_hat": self.theta_hat, "u_ad": u_ad, "e": e}
+        return T
