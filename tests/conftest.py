@@ -1,0 +1,24 @@
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import uuvlib as uv  # noqa: E402
+
+
+@pytest.fixture
+def nom():
+    return uv.VehicleParams()
+
+
+@pytest.fixture
+def corners_current():
+    """The 16 corners of +-20 % parameter error with a true current of 0.5 m/s."""
+    return uv.VehicleParams(v_c=0.5).corners(0.2)
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(12345)

@@ -1,0 +1,138 @@
+"""The simulation loop: accuracy, sample-and-hold, batches, and a python-control cross-check."""
+
+import control as ct
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import uuvlib as uv
+
+
+class Hold(uv.Controller):
+    """A test controller: a thrust schedule fixed per sample (so the ZOH plant is an exact ODE between samples)."""
+
+    name = "hold"
+
+    def __init__(self, model, Ts, schedule):
+        super().__init__(model, Ts)
+        self.schedule = schedule
+        self.k = 0
+        self.resets = 0
+
+    def reset(self):
+        super().reset()
+        self.k = 0
+        self.resets += 1
+
+    def update(self, x, r):
+        T = self.schedule(self.k * self.Ts)
+        self.k += 1
+        return T
+
+
+def test_integration_error_against_solve_ivp():
+    truth = uv.VehicleParams(m=9.0, mu1=28.0, mu2=13.0, alpha=0.9, v_c=0.4)
+    Ts = 0.01
+    sched = lambda t: 40.0 * np.sin(0.7 * t) + 10.0 * np.sign(np.sin(2.3 * t))  # noqa: E731
+    res = uv.simulate(Hold(truth, Ts, sched), truth, 0.0, t_final=10.0, x0=(0.5, -0.3))
+    # reference: the same piecewise-constant thrust, a tight adaptive integrator sample by sample
+    x = np.array([0.5, -0.3])
+    ref = [x.copy()]
+    for k in range(res.t.size - 1):
+        Tk = res.thrust[k]
+
+        def f(t, y):
+            vv = y[1]
+            return [vv + truth.v_c, (-truth.mu1 * vv * abs(vv) - truth.mu2 * vv * abs(vv) ** 3 + truth.alpha * Tk) / truth.m]
+
+        x = solve_ivp(f, (0, Ts), x, rtol=1e-12, atol=1e-13, method="DOP853").y[:, -1]
+        ref.append(x)
+    ref = np.array(ref)
+    err = max(np.abs(res.p - ref[:, 0]).max(), np.abs(res.v - ref[:, 1]).max())
+    assert err < 1e-7, err
+    # one RK4 step per sample is already within 1e-6; two (the default) is tighter
+    res1 = uv.simulate(Hold(truth, Ts, sched), truth, 0.0, t_final=10.0, x0=(0.5, -0.3), substeps=1)
+    assert np.abs(res1.v - ref[:, 1]).max() < 1e-6
+
+
+def test_zero_order_hold_and_reset():
+    truth = uv.VehicleParams()
+    c = Hold(truth, 0.5, lambda t: 10.0 * (t >= 1.0))
+    c.k = 99                   # stale state from "an earlier run"
+    res = uv.simulate(c, truth, 0.0, t_final=3.0)
+    assert c.resets == 1       # simulate() calls reset() first, exactly once
+    np.testing.assert_array_equal(res.t, np.arange(7) * 0.5)
+    np.testing.assert_array_equal(res.thrust, [0, 0, 10, 10, 10, 10, 10])
+    # nothing moves before the thrust arrives at t = 1 s, and v rises after
+    assert np.all(res.v[:3] == 0.0) and res.v[3] > 0
+
+
+def test_plant_saturates_at_its_own_T_max():
+    belief = uv.VehicleParams(T_max=500.0)
+    truth = uv.VehicleParams(T_max=20.0)
+    res = uv.simulate(uv.PID(belief), truth, 5.0, t_final=5.0)
+    assert np.abs(res.thrust).max() == pytest.approx(20.0)
+
+
+@pytest.mark.parametrize("C", uv.CONTROLLERS, ids=lambda c: c.__name__)
+def test_batch_equals_single_runs(C):
+    nom = uv.VehicleParams()
+    batch = uv.VehicleParams.sample(5, 0.2, seed=3, v_c=0.3)
+    ctrl = C(nom)
+    rb = uv.simulate(ctrl, batch, uv.square_wave(1.0, 10.0), t_final=12.0)
+    assert rb.p.shape == (5, rb.t.size)
+    for i in range(5):
+        rs = uv.simulate(ctrl, batch[i], uv.square_wave(1.0, 10.0), t_final=12.0)
+        np.testing.assert_allclose(rb.p[i], rs.p, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(rb.thrust[i], rs.thrust, rtol=1e-12, atol=1e-10)
+        for name, arr in rs.signals.items():
+            np.testing.assert_allclose(rb.signals[name][i], arr, rtol=1e-10, atol=1e-10)
+
+
+def test_record_every_decimates():
+    nom = uv.VehicleParams()
+    full = uv.simulate(uv.PID(nom), nom, 1.0, t_final=5.0)
+    dec = uv.simulate(uv.PID(nom), nom, 1.0, t_final=5.0, record_every=10)
+    np.testing.assert_array_equal(dec.t, full.t[::10])
+    np.testing.assert_array_equal(dec.p, full.p[::10])
+    np.testing.assert_array_equal(dec.signals["integrator"], full.signals["integrator"][::10])
+
+
+def test_cross_check_with_python_control_input_output_response():
+    """Feedback linearization on the exact model is a linear loop; python-control's nlsys agrees."""
+    truth = uv.VehicleParams(v_c=0.2)
+    k1, k2 = 1.0, 1.8
+
+    def plant_rhs(t, x, u, params):
+        vv = x[1]
+        return [vv + truth.v_c, (-truth.drag(vv) + truth.alpha * u[0]) / truth.m]
+
+    def ctrl_out(t, x, u, params):
+        p_, v_, r_ = u
+        nu = -k1 * (p_ - r_) - k2 * (v_ + truth.v_c)
+        return [np.clip((truth.drag(v_) + truth.m * nu) / truth.alpha, -truth.T_max, truth.T_max)]
+
+    plant = ct.nlsys(plant_rhs, lambda t, x, u, params: x, states=2, inputs=["T"], outputs=["p", "v"], name="plant")
+    law = ct.nlsys(None, ctrl_out, inputs=["p", "v", "r"], outputs=["T"], name="ctrl")
+    loop = ct.interconnect([plant, law], inputs=["r"], outputs=["p", "v"])
+    t = np.arange(0, 15.0001, 0.01)
+    ref = ct.input_output_response(loop, t, np.ones_like(t), X0=[0, 0], solve_ivp_kwargs=dict(rtol=1e-10, atol=1e-12))
+    res = uv.simulate(uv.FeedbackLinearization(truth, k1=k1, k2=k2), truth, 1.0, t_final=15.0)
+    # sampled (Ts = 0.01) versus continuous control: close, not equal
+    assert np.abs(res.p - ref.outputs[0]).max() < 5e-3
+    # and the sampled loop converges to the same place
+    assert abs(res.p[-1] - ref.outputs[0][-1]) < 1e-4
+
+
+def test_diverging_run_names_time_and_controller():
+    nom = uv.VehicleParams()
+    stiff = uv.PID(nom.replace(T_max=1e12), kp=0.0, ki=0.0, kd=1e6)
+    with pytest.raises(uv.SimulationDiverged, match=r"diverged at t = .* s with PID"):
+        uv.simulate(stiff, nom.replace(T_max=1e12), 1.0, t_final=5.0, x0=(0.0, 1.0))
+
+
+def test_reference_callable_and_square_wave():
+    nom = uv.VehicleParams()
+    sq = uv.square_wave(2.0, 10.0)
+    res = uv.simulate(uv.PID(nom), nom, sq, t_final=12.0)
+    assert res.r[0] == 2.0 and res.r[600] == -2.0 and res.r[1100] == 2.0
