@@ -1,0 +1,8 @@
+repos:
+  - repo: local
+    hooks:
+      - id: nbstripout
+        name: nbstripout (strip notebook outputs, counts and widget state)
+        entry: nbstripout
+        language: system
+        files: \.ipynb$
