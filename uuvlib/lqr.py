@@ -232,33 +232,41 @@ def proj(theta, y, theta_max, eps=0.1, variant="derived"):
 
     Parameters
     ----------
-    theta, y : array_like, shape (N,) or (..., N)
-    theta_max : array_like, shape (N,), > 0
+    theta, y : float or array_like, shape (N,) or (..., N)
+    theta_max : float or array_like, shape (N,), > 0
     eps : float, > 0
         Width of the transition region.
     variant : {"derived", "notes"}
         "notes" uses the printed threshold ``Theta_max/sqrt(1 + eps^2)``,
         where ``1 - f`` jumps (ERRATA.md, E10).
+
+    Returns
+    -------
+    float or ndarray, the projected direction (a float when all inputs are floats).
     """
-    theta = np.asarray(theta, dtype=float)
-    y = np.asarray(y, dtype=float)
-    tmax = np.asarray(theta_max, dtype=float)
-    tm2 = tmax * tmax
+    if not (isinstance(theta, float) and isinstance(y, float) and isinstance(theta_max, float)):
+        theta = np.asarray(theta, dtype=float)
+        y = np.asarray(y, dtype=float)
+        theta_max = np.asarray(theta_max, dtype=float)
+    tm2 = theta_max * theta_max
     # f(Theta) = ((1 + eps) Theta^2 - Theta_max^2) / (eps Theta_max^2)
     f = ((1.0 + eps) * theta * theta - tm2) / (eps * tm2)
     if variant == "derived":
         edge = f > 0.0
+    elif variant == "notes":
+        edge = abs(theta) >= theta_max / (1.0 + eps * eps) ** 0.5
     else:
-        edge = np.abs(theta) >= tmax / np.sqrt(1.0 + eps * eps)
-    active = edge & (y * theta > 0.0)
-    return np.where(active, (1.0 - f) * y, y)
+        raise ValueError(f"variant must be 'derived' or 'notes'; got {variant!r}")
+    if isinstance(f, float):
+        return (1.0 - f) * y if (edge and y * theta > 0.0) else y
+    return np.where(edge & (y * theta > 0.0), (1.0 - f) * y, y)
 
 
 def dead_zone(e_norm, e0, delta):
     """``mu(||e||) = max(0, min(1, (||e|| - delta e0) / ((1 - delta) e0)))``; 1 when ``e0 = 0``."""
     if e0 == 0.0:
         return 1.0
-    return np.clip((e_norm - delta * e0) / ((1.0 - delta) * e0), 0.0, 1.0)
+    return sat((e_norm - delta * e0) / ((1.0 - delta) * e0) - 0.5, 0.5) + 0.5
 
 
 def _foh_matrices(A, B, h):
@@ -368,19 +376,24 @@ class MRAC(LQR):
         # w = (y_c, x_I, p, v) on a first-order hold, dT = T - T_unsat held
         A_o = d.A_ref - d.L_nu
         B_all = np.hstack([B_REF[:, None], d.L_nu, d.B])
-        self._Phi, G1, G2 = _foh_matrices(A_o, B_all, self.Ts)
-        self._Gw0, self._Gw1 = (G1 - G2)[:, :4].T.copy(), G2[:, :4].T.copy()
-        self._GdT = G1[:, 4].copy()
-        self._PhiT = self._Phi.T.copy()
-        self._GammaT = self.Gamma.T.copy()
+        Phi_d, G1, G2 = _foh_matrices(A_o, B_all, self.Ts)
+        # z_k = Phi z_{k-1} + (G1 - G2) w_{k-1} + G2 w_k + G1_dT dT_{k-1}, as Python floats:
+        # the update below is written component by component so that one code path is fast
+        # for a single vehicle (floats) and vectorized for a batch ((n,) arrays)
+        self._Phi = _rows(Phi_d)
+        self._Gw0 = _rows((G1 - G2)[:, :4])
+        self._Gw1 = _rows(G2[:, :4])
+        self._GdT = tuple(float(g) for g in G1[:, 4])
+        self._w = tuple(float(x) for x in self._PinvB)
+        self._Gam = _rows(self.Gamma)
+        self._tm = tuple(float(t) for t in self.theta_max)
         self.reset()
 
     def reset(self):
         LQR.reset(self)
-        self.x_ref = None
-        self.theta_hat = np.zeros(3)
-        self._w_prev = None
-        self._dT_prev = None
+        self._xr = None          # x_ref, three components
+        self._th = None          # Theta_hat, three components
+        self._carry = None       # (G1 - G2) w_{k-1} + G1_dT dT_{k-1}
 
     def ideal_theta(self, truth):
         """``Theta* = (1 - 1/Lambda, -mu1/alpha, -mu2/alpha)`` of the true vehicle.
@@ -390,57 +403,107 @@ class MRAC(LQR):
         Returns shape (3,) or (n, 3) for a batch.
         """
         lam = truth.b / self.b
-        th = np.stack(np.broadcast_arrays(1.0 - 1.0 / lam, -truth.mu1 / truth.alpha, -truth.mu2 / truth.alpha), axis=-1)
-        return th
+        return np.stack(np.broadcast_arrays(1.0 - 1.0 / lam, -truth.mu1 / truth.alpha, -truth.mu2 / truth.alpha),
+                        axis=-1)
 
     def lyapunov(self, truth, e, theta_hat):
-        """``V = e^T P_nu^-1 e + Lambda dTheta^T Gamma^-1 dTheta`` (section 8 analysis)."""
+        """``V = e^T P_nu^-1 e + Lambda dTheta^T Gamma^-1 dTheta`` (section 8 analysis).
+
+        ``e`` and ``theta_hat`` have a last axis of length 3 (e.g. the recorded signals).
+        """
         e = np.asarray(e, dtype=float)
-        d = np.asarray(theta_hat, dtype=float) - self.ideal_theta(truth)
+        d = np.asarray(theta_hat, dtype=float) - self.ideal_theta(truth)[..., None, :] \
+            if truth.is_batch else np.asarray(theta_hat, dtype=float) - self.ideal_theta(truth)
         lam = np.asarray(truth.b / self.b)
+        if truth.is_batch:
+            lam = lam[:, None]
         Pinv = np.linalg.inv(self.design.P_nu)
         Ginv = np.linalg.inv(self.Gamma)
         return (np.einsum("...i,ij,...j->...", e, Pinv, e)
                 + lam * np.einsum("...i,ij,...j->...", d, Ginv, d))
 
+    @property
+    def x_ref(self):
+        """Reference-model state ``(x_I, p, v)_ref``: shape (3,) or (n, 3); None before the first update."""
+        return None if self._xr is None else np.stack(np.broadcast_arrays(*self._xr), axis=-1)
+
+    @property
+    def theta_hat(self):
+        """Estimate ``Theta_hat``: shape (3,) or (n, 3)."""
+        return np.zeros(3) if self._th is None else np.stack(np.broadcast_arrays(*self._th), axis=-1)
+
+    @theta_hat.setter
+    def theta_hat(self, value):
+        value = np.asarray(value, dtype=float)
+        self._th = [value[..., i] if value.ndim > 1 else float(value[i]) for i in range(3)]
+
     def update(self, x, r):
         p, v = x
         self._integrate(p - r)
-        # x = (x_I, p, v)
-        x_now = np.stack(np.broadcast_arrays(self.integrator, p, v), axis=-1)   # (3,) or (n, 3)
-        r_col = np.broadcast_to(r, x_now.shape[:-1] + (1,))
-        w_now = np.concatenate([r_col, x_now], axis=-1)
-        if self.x_ref is None:
-            # first sample after reset: x_ref = x, Theta_hat = 0
-            self.x_ref = x_now.copy()
-            self.theta_hat = np.zeros_like(x_now)
+        xI = self.integrator
+        # x = (x_I, p, v), w = (y_c, x_I, p, v)
+        xs = (xI, p, v)
+        w = (r, xI, p, v)
+        if self._xr is None:
+            # first sample after reset: x_ref = x, Theta_hat = 0 (unless set before)
+            self._xr = [xI + 0.0 * p, p + 0.0 * xI, v + 0.0 * xI]
+            if self._th is None:
+                zero = 0.0 * p
+                self._th = [zero, zero, zero]
         else:
             # x_ref' = A_ref x_ref + B_ref y_c + L_nu (x - x_ref) [+ B dT], exact over one sample
-            self.x_ref = (self.x_ref @ self._PhiT + self._w_prev @ self._Gw0 + w_now @ self._Gw1
-                          + self._dT_prev[..., None] * self._GdT)
+            xr = self._xr
+            G1, c = self._Gw1, self._carry
+            self._xr = [_dot(self._Phi[i], xr) + _dot(G1[i], w) + c[i] for i in range(3)]
         k1, k2, k3 = self._k
         # u_lqr = -K x
-        u_lqr = -(k1 * self.integrator + k2 * p + k3 * v)
-        av = np.abs(v)
+        u_lqr = -(k1 * xI + k2 * p + k3 * v)
+        av = _abs_any(v)
         # Phi = (u_lqr, v|v|, v|v|^3)
-        Phi = np.stack(np.broadcast_arrays(u_lqr, v * av, v * av ** 3), axis=-1)
-        th = self.theta_hat
+        phi = (u_lqr, v * av, v * av * av * av)
+        th = self._th
         # u_ad = -Theta_hat^T Phi
-        u_ad = -np.sum(th * Phi, axis=-1)
+        u_ad = -(th[0] * phi[0] + th[1] * phi[1] + th[2] * phi[2])
         T_unsat = u_lqr + u_ad
         T = sat(T_unsat, self.model.T_max)
         # e = x - x_ref
-        e = x_now - self.x_ref
-        mu = dead_zone(np.sqrt(np.sum(e * e, axis=-1)), self.e0, self.delta)
-        # Theta_hat' = Proj(Theta_hat, Gamma Phi mu(||e||) e^T P_nu^-1 B)      (10)
-        y = (Phi @ self._GammaT) * (mu * (e @ self._PinvB))[..., None]
-        self.theta_hat = np.clip(th + self.Ts * proj(th, y, self.theta_max, self.eps),
-                                 -self.theta_max, self.theta_max)
+        e = [xs[i] - self._xr[i] for i in range(3)]
+        g = _dot(self._w, e)
+        if self.e0 > 0.0:
+            g = g * dead_zone(_sqrt_any(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]), self.e0, self.delta)
+        # Theta_hat' = Proj(Theta_hat, Gamma Phi mu(||e||) e^T P_nu^-1 B)      (10), Euler, then clip
+        Ts, eps = self.Ts, self.eps
+        new = []
+        for i in range(3):
+            y = _dot(self._Gam[i], phi) * g
+            tm = self._tm[i]
+            new.append(sat(th[i] + Ts * proj(th[i], y, tm, eps), tm))
+        self._th = new
         self._antiwindup(T_unsat, T)
         # inputs held over the next sample: hedging tells the reference model about saturation
-        self._dT_prev = np.asarray(T - T_unsat if self.hedge else 0.0 * T_unsat, dtype=float)
-        w_now[..., 1] = self.integrator
-        self._w_prev = w_now
-        self.signals = {"integrator": self.integrator, "x_ref": self.x_ref,
-                        "theta_hat": self.theta_hat, "u_ad": u_ad, "e": e}
+        dT = (T - T_unsat) if self.hedge else 0.0
+        w_held = (r, self.integrator, p, v)
+        self._carry = [_dot(self._Gw0[i], w_held) + self._GdT[i] * dT for i in range(3)]
+        self.signals = {"integrator": self.integrator, "x_ref": self._xr, "theta_hat": new, "u_ad": u_ad, "e": e}
         return T
+
+
+def _rows(M):
+    return tuple(tuple(float(x) for x in row) for row in np.asarray(M))
+
+
+def _dot(row, xs):
+    """``sum(row[j] * xs[j])`` for float coefficients and float-or-array ``xs``; skips zeros."""
+    acc = 0.0
+    for c, x in zip(row, xs):
+        if c != 0.0:
+            acc = acc + c * x
+    return acc
+
+
+def _abs_any(x):
+    return abs(x) if isinstance(x, float) else np.abs(x)
+
+
+def _sqrt_any(x):
+    return x ** 0.5 if isinstance(x, float) else np.sqrt(x)

@@ -173,13 +173,15 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
     Vv = np.empty(shape)
     Th = np.empty(shape)
     rec = {}
+    # Python floats for a single vehicle: float arithmetic is several times faster than numpy scalars
+    r_seq = r_all.tolist() if n is None else r_all
     controller.reset()
     j = 0
     k = 0
     try:
         with np.errstate(over="ignore", invalid="ignore"):
             for k in range(N + 1):
-                T = controller.update((p, v), r_all[k])
+                T = controller.update((p, v), r_seq[k])
                 # the plant saturates thrust at its own T_max
                 if n is None:
                     T = Tmax if T > Tmax else (-Tmax if T < -Tmax else float(T))
@@ -191,17 +193,17 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
                     Th[..., j] = T
                     sig = controller.signals
                     if not rec:
+                        # a list or tuple signal holds the components of a vector (last axis)
                         for name, val in sig.items():
-                            val = np.asarray(val, dtype=float)
-                            if n is not None and val.shape[:1] != (n,):
-                                val = np.broadcast_to(val, (n,) + val.shape)
-                            rec[name] = np.empty(val.shape[:1] + (K,) + val.shape[1:] if n is not None
-                                                 else (K,) + val.shape)
+                            comps = (len(val),) if isinstance(val, (list, tuple)) else ()
+                            rec[name] = np.empty(((K,) if n is None else (n, K)) + comps)
                     for name, arr in rec.items():
-                        if n is None:
-                            arr[j] = sig[name]
+                        val = sig[name]
+                        if isinstance(val, (list, tuple)):
+                            for i, comp in enumerate(val):
+                                arr[..., j, i] = comp
                         else:
-                            arr[:, j] = sig[name]
+                            arr[..., j] = val
                     j += 1
                 if k == N:
                     break
