@@ -442,63 +442,53 @@ class MRAC(LQR):
         self._integrate(p - r)
         xI = self.integrator
         # x = (x_I, p, v), w = (y_c, x_I, p, v)
-        xs = (xI, p, v)
-        w = (r, xI, p, v)
         if self._xr is None:
             # first sample after reset: x_ref = x, Theta_hat = 0 (unless set before)
-            self._xr = [xI + 0.0 * p, p + 0.0 * xI, v + 0.0 * xI]
+            xr = [xI + 0.0 * p, p + 0.0 * xI, v + 0.0 * xI]
             if self._th is None:
                 zero = 0.0 * p
                 self._th = [zero, zero, zero]
         else:
-            # x_ref' = A_ref x_ref + B_ref y_c + L_nu (x - x_ref) [+ B dT], exact over one sample
-            xr = self._xr
-            G1, c = self._Gw1, self._carry
-            self._xr = [_dot(self._Phi[i], xr) + _dot(G1[i], w) + c[i] for i in range(3)]
+            # x_ref' = A_ref x_ref + B_ref y_c + L_nu (x - x_ref) [+ B dT], exact over one sample:
+            # x_ref_k = carry + G2 w_k, where carry was computed from sample k-1
+            xr = [c + g0 * r + g1 * xI + g2 * p + g3 * v for c, (g0, g1, g2, g3) in zip(self._carry, self._Gw1)]
+        self._xr = xr
         k1, k2, k3 = self._k
         # u_lqr = -K x
         u_lqr = -(k1 * xI + k2 * p + k3 * v)
         av = _abs_any(v)
         # Phi = (u_lqr, v|v|, v|v|^3)
-        phi = (u_lqr, v * av, v * av * av * av)
+        f0, f1, f2 = u_lqr, v * av, v * av * av * av
         th = self._th
         # u_ad = -Theta_hat^T Phi
-        u_ad = -(th[0] * phi[0] + th[1] * phi[1] + th[2] * phi[2])
+        u_ad = -(th[0] * f0 + th[1] * f1 + th[2] * f2)
         T_unsat = u_lqr + u_ad
         T = sat(T_unsat, self.model.T_max)
         # e = x - x_ref
-        e = [xs[i] - self._xr[i] for i in range(3)]
-        g = _dot(self._w, e)
+        e = [xI - xr[0], p - xr[1], v - xr[2]]
+        w0, w1, w2 = self._w
+        # g = mu(||e||) e^T P_nu^-1 B
+        g = w0 * e[0] + w1 * e[1] + w2 * e[2]
         if self.e0 > 0.0:
             g = g * dead_zone(_sqrt_any(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]), self.e0, self.delta)
-        # Theta_hat' = Proj(Theta_hat, Gamma Phi mu(||e||) e^T P_nu^-1 B)      (10), Euler, then clip
+        # Theta_hat' = Proj(Theta_hat, Gamma Phi g)      (10), Euler, then clip to the bounds
         Ts, eps = self.Ts, self.eps
-        new = []
-        for i in range(3):
-            y = _dot(self._Gam[i], phi) * g
-            tm = self._tm[i]
-            new.append(sat(th[i] + Ts * proj(th[i], y, tm, eps), tm))
+        new = [sat(t + Ts * proj(t, (a * f0 + b * f1 + c * f2) * g, tm, eps), tm)
+               for t, (a, b, c), tm in zip(th, self._Gam, self._tm)]
         self._th = new
         self._antiwindup(T_unsat, T)
         # inputs held over the next sample: hedging tells the reference model about saturation
         dT = (T - T_unsat) if self.hedge else 0.0
-        w_held = (r, self.integrator, p, v)
-        self._carry = [_dot(self._Gw0[i], w_held) + self._GdT[i] * dT for i in range(3)]
-        self.signals = {"integrator": self.integrator, "x_ref": self._xr, "theta_hat": new, "u_ad": u_ad, "e": e}
+        xI = self.integrator
+        x0, x1, x2 = xr
+        self._carry = [a * x0 + b * x1 + c * x2 + g0 * r + g1 * xI + g2 * p + g3 * v + gd * dT
+                       for (a, b, c), (g0, g1, g2, g3), gd in zip(self._Phi, self._Gw0, self._GdT)]
+        self.signals = {"integrator": xI, "x_ref": xr, "theta_hat": new, "u_ad": u_ad, "e": e}
         return T
 
 
 def _rows(M):
     return tuple(tuple(float(x) for x in row) for row in np.asarray(M))
-
-
-def _dot(row, xs):
-    """``sum(row[j] * xs[j])`` for float coefficients and float-or-array ``xs``; skips zeros."""
-    acc = 0.0
-    for c, x in zip(row, xs):
-        if c != 0.0:
-            acc = acc + c * x
-    return acc
 
 
 def _abs_any(x):
