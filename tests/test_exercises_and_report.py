@@ -37,7 +37,8 @@ def test_every_checker_accepts_right_rejects_wrong_and_waits(name):
 
 
 def test_some_expected_answers_are_what_the_notes_derive():
-    a, kp = sp.symbols("alpha k_p", real=True)
+    a, kp = sp.symbols("alpha k_p", positive=True)        # other assumptions than the checker's
+    assert uv.exercises.check("pid-gamma", a * kp).correct
     assert uv.exercises.check("pid-gamma", "alpha*k_p").correct
     assert uv.exercises.check("fl-gains", (4.0, 2.8)).correct
     assert uv.exercises.check("model-hold-thrust", -8.984375).correct

@@ -49,10 +49,21 @@ def test_integration_error_against_solve_ivp():
         ref.append(x)
     ref = np.array(ref)
     err = max(np.abs(res.p - ref[:, 0]).max(), np.abs(res.v - ref[:, 1]).max())
-    assert err < 1e-7, err
-    # one RK4 step per sample is already within 1e-6; two (the default) is tighter
-    res1 = uv.simulate(Hold(truth, Ts, sched), truth, 0.0, t_final=10.0, x0=(0.5, -0.3), substeps=1)
-    assert np.abs(res1.v - ref[:, 1]).max() < 1e-6
+    # the automatic choice (one RK4 step per sample here) is within 1e-6 of the tight reference
+    assert err < 1e-6, err
+    # and RK4 converges at fourth order: four substeps are ~4^4 times closer
+    res4 = uv.simulate(Hold(truth, Ts, sched), truth, 0.0, t_final=10.0, x0=(0.5, -0.3), substeps=4)
+    err4 = max(np.abs(res4.p - ref[:, 0]).max(), np.abs(res4.v - ref[:, 1]).max())
+    assert err4 < err / 50 and err4 < 1e-8, (err, err4)
+
+
+def test_automatic_substeps_follow_the_fastest_reachable_speed():
+    nom = uv.VehicleParams()
+    assert uv.simulate.__globals__["_auto_substeps"](nom, 0.01, 0.0) == 1
+    # starting at 3 m/s the drag is stiff (df/dv ~ 240 1/s): more substeps, and the run stays finite
+    assert uv.simulate.__globals__["_auto_substeps"](nom, 0.01, 3.0) > 4
+    res = uv.simulate(uv.PID(nom), nom, 0.0, t_final=2.0, x0=(0.0, 3.0))
+    assert np.all(np.isfinite(res.v)) and np.all(np.diff(res.v[:30]) < 0) and abs(res.v[-1]) < 0.5
 
 
 def test_zero_order_hold_and_reset():

@@ -25,10 +25,10 @@ __all__ = [
     "VehicleParams", "Controller", "PID", "Backstepping", "FeedbackLinearization", "SlidingMode",
     "LQR", "MRAC", "MRACDesign", "mrac_design", "lqr_gain", "proj", "dead_zone", "sat",
     "simulate", "SimResult", "SimulationDiverged", "square_wave", "StepMetrics", "step_metrics",
-    "CONTROLLERS", "plotting", "widgets", "exercises", "analysis",
+    "CONTROLLERS", "plotting", "widgets", "exercises",
 ]
 
-_LAZY = ("plotting", "widgets", "exercises", "analysis")
+_LAZY = ("plotting", "widgets", "exercises")
 
 
 def __getattr__(name):

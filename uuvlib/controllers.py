@@ -361,8 +361,9 @@ class SlidingMode(Controller):
     spread : float in [0, 1)
         Parameter uncertainty the bounds cover (0.2: the notes' +-20 %).
     v_c_max : float, m/s, >= 0
-        Bound on the error in the current the controller believes
-        (``|v_c - model.v_c| <= v_c_max``); 0.5 m/s covers section 9's current.
+        Bound on the magnitude of the *true* current, ``|v_c| <= v_c_max``:
+        ``s'`` contains ``k_s (v + v_c)`` with the true ``v_c``, whatever the
+        controller believes.  0.5 m/s covers section 9's current.
     rho : {"derived", "notes"}
         "derived" (default) uses ``mu_i,max``; "notes" uses the nominal
         ``mu_i`` as printed in section 5, which does not bound the drag of a

@@ -157,6 +157,9 @@ def _compare(ex: Exercise, answer) -> bool:
         return {str(x).strip() for x in answer} == set(want)
     if ex.kind == "symbolic":
         import sympy as sp
-        expr = sp.sympify(answer, locals={str(s): s for s in _symbols()})
+        by_name = {str(s): s for s in _symbols()}
+        expr = sp.sympify(answer, locals=by_name)
+        # a student's symbols may carry other assumptions (positive=True): match them by name
+        expr = expr.subs({s: by_name[s.name] for s in expr.free_symbols if s.name in by_name})
         return sp.simplify(expr - want) == 0
     raise ValueError(ex.kind)

@@ -9,6 +9,8 @@ Augmented state of section 9.1.1: ``x = (x_I, p, v)`` with
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,6 +43,21 @@ def b_matrix(b):
     return np.array([[0.0], [0.0], [float(b)]])
 
 
+@functools.lru_cache(maxsize=256)
+def _lqr_cached(b, Q_key, R):
+    import control as ct
+
+    Q = np.array(Q_key, dtype=float).reshape(3, 3)
+    try:
+        K, _, _ = ct.lqr(A_AUG, b_matrix(b), Q, R)
+    except Exception as exc:  # python-control raises when (A, Q) is not detectable
+        raise ValueError(f"no stabilizing LQR gain for Q={Q.tolist()}, R={R}: {exc}. "
+                         "Q[0, 0] (the weight on the integral of the error) must be > 0") from None
+    K = np.asarray(K, dtype=float).ravel()
+    K.setflags(write=False)
+    return K
+
+
 def lqr_gain(b, Q=Q_NOTES, R=R_NOTES):
     """LQR gain ``K`` (shape (3,)) of the augmented model with ``B = (0, 0, b)^T``.
 
@@ -53,16 +70,10 @@ def lqr_gain(b, Q=Q_NOTES, R=R_NOTES):
     Q : (3, 3) or (3,) array_like
     R : float
     """
-    import control as ct
-
     b = V.positive("b", b, "1/kg")
     Q, R = _weights(Q, R)
-    try:
-        K, _, _ = ct.lqr(A_AUG, b_matrix(b), Q, R)
-    except Exception as exc:  # python-control raises when (A, Q) is not detectable
-        raise ValueError(f"no stabilizing LQR gain for Q={Q.tolist()}, R={R}: {exc}. "
-                         "Q[0, 0] (the weight on the integral of the error) must be > 0") from None
-    return np.asarray(K, dtype=float).ravel()
+    # cached: a slider re-builds the controller on every event
+    return _lqr_cached(b, tuple(Q.ravel().tolist()), R).copy()
 
 
 class LQR(Controller):
@@ -173,6 +184,28 @@ class MRACDesign:
         return b_matrix(self.b)
 
 
+@functools.lru_cache(maxsize=128)
+def _mrac_cached(b, Q_key, R, nu, Q0_key):
+    import control as ct
+
+    Q = np.array(Q_key).reshape(3, 3)
+    Q0 = np.array(Q0_key).reshape(3, 3)
+    K = _lqr_cached(b, Q_key, R).copy()
+    # A_ref = A - B K_lqr
+    A_ref = A_AUG - b_matrix(b) @ K[None, :]
+    eye = np.eye(3)
+    # Q_nu = Q_0 + (nu+1)/nu I,  R_nu = nu/(nu+1) I
+    Q_nu = Q0 + (nu + 1.0) / nu * eye
+    R_nu = nu / (nu + 1.0) * eye
+    # P A_ref^T + A_ref P - P R_nu^-1 P + Q_nu = 0  is the CARE of (A_ref^T, I)
+    P_nu, _, _ = ct.care(A_ref.T, eye, Q_nu, R_nu)
+    P_nu = (P_nu + P_nu.T) / 2.0
+    # L_nu = P_nu R_nu^-1
+    L_nu = P_nu @ np.linalg.inv(R_nu)
+    return MRACDesign(b=b, Q=Q, R=R, nu=nu, Q0=Q0, K=K, A_ref=A_ref, Q_nu=Q_nu, R_nu=R_nu,
+                      P_nu=P_nu, L_nu=L_nu, poles=np.linalg.eigvals(A_ref))
+
+
 def mrac_design(b=0.08, Q=Q_NOTES, R=R_NOTES, nu=1e-3, Q0=None) -> MRACDesign:
     """LQR baseline and observer-like reference model, section 8 steps 2-3.
 
@@ -199,26 +232,14 @@ def mrac_design(b=0.08, Q=Q_NOTES, R=R_NOTES, nu=1e-3, Q0=None) -> MRACDesign:
     >>> d.K.round(4)
     array([ 10.    ,  45.9539, 105.5881])
     """
-    import control as ct
-
     b = V.positive("b", b, "1/kg")
     Q, R = _weights(Q, R)
     nu = V.positive("nu", nu)
     Q0 = np.zeros((3, 3)) if Q0 is None else V.real_array("Q0", Q0, shape=(3, 3))
-    K = lqr_gain(b, Q, R)
-    # A_ref = A - B K_lqr
-    A_ref = A_AUG - b_matrix(b) @ K[None, :]
-    eye = np.eye(3)
-    # Q_nu = Q_0 + (nu+1)/nu I,  R_nu = nu/(nu+1) I
-    Q_nu = Q0 + (nu + 1.0) / nu * eye
-    R_nu = nu / (nu + 1.0) * eye
-    # P A_ref^T + A_ref P - P R_nu^-1 P + Q_nu = 0  is the CARE of (A_ref^T, I)
-    P_nu, _, _ = ct.care(A_ref.T, eye, Q_nu, R_nu)
-    P_nu = (P_nu + P_nu.T) / 2.0
-    # L_nu = P_nu R_nu^-1
-    L_nu = P_nu @ np.linalg.inv(R_nu)
-    return MRACDesign(b=b, Q=Q, R=R, nu=nu, Q0=Q0, K=K, A_ref=A_ref, Q_nu=Q_nu, R_nu=R_nu,
-                      P_nu=P_nu, L_nu=L_nu, poles=np.linalg.eigvals(A_ref))
+    d = _mrac_cached(b, tuple(Q.ravel().tolist()), R, nu, tuple(Q0.ravel().tolist()))
+    # a fresh copy of every array, so a caller cannot alter the cached design
+    return dataclasses.replace(d, **{f.name: np.array(getattr(d, f.name)) for f in dataclasses.fields(d)
+                                     if isinstance(getattr(d, f.name), np.ndarray)})
 
 
 def proj(theta, y, theta_max, eps=0.1, variant="derived"):
@@ -284,6 +305,15 @@ def _foh_matrices(A, B, h):
     M[n:n + m, n + m:] = np.eye(m)
     E = expm(M)
     return E[:n, :n], E[:n, n:n + m], E[:n, n + m:]
+
+
+@functools.lru_cache(maxsize=128)
+def _reference_model_steps(b, Q_key, R, nu, Ts):
+    """FOH matrices of ``z' = (A_ref - L_nu) z + [B_ref, L_nu, B] (y_c, x, dT)`` over ``Ts`` (cached)."""
+    d = mrac_design(b, np.array(Q_key).reshape(3, 3), R, nu)
+    A_o = d.A_ref - d.L_nu
+    B_all = np.hstack([B_REF[:, None], d.L_nu, d.B])
+    return _foh_matrices(A_o, B_all, Ts)
 
 
 class MRAC(LQR):
@@ -374,9 +404,7 @@ class MRAC(LQR):
         self._PinvB = np.linalg.solve(d.P_nu, d.B).ravel()
         # reference model (7) plus hedging: z' = A_o z + B_w w + B dT,
         # w = (y_c, x_I, p, v) on a first-order hold, dT = T - T_unsat held
-        A_o = d.A_ref - d.L_nu
-        B_all = np.hstack([B_REF[:, None], d.L_nu, d.B])
-        Phi_d, G1, G2 = _foh_matrices(A_o, B_all, self.Ts)
+        Phi_d, G1, G2 = _reference_model_steps(self.b, tuple(self.Q.ravel().tolist()), self.R, self.nu, self.Ts)
         # z_k = Phi z_{k-1} + (G1 - G2) w_{k-1} + G2 w_k + G1_dT dT_{k-1}, as Python floats:
         # the update below is written component by component so that one code path is fast
         # for a single vehicle (floats) and vectorized for a batch ((n,) arrays)

@@ -76,6 +76,18 @@ def _reference_samples(reference, t):
     return np.full(t.shape, r)
 
 
+MAX_AUTO_SUBSTEPS = 16
+
+
+def _auto_substeps(plant, Ts, v0_max):
+    """Fewest RK4 steps per sample with ``h |df/dv| <= 0.5`` for every speed the plant can reach."""
+    v_top = 1.05 * max(v0_max, float(np.max(plant.max_speed)))
+    # df/dv of -(mu1 v|v| + mu2 v|v|^3)/m is -(2 mu1 |v| + 4 mu2 |v|^3)/m
+    lam = float(np.max((2.0 * plant.mu1 * v_top + 4.0 * plant.mu2 * v_top ** 3) / plant.m))
+    # capped: a huge T_max makes the bound meaningless, and the divergence check still guards the run
+    return int(min(MAX_AUTO_SUBSTEPS, max(1, math.ceil(Ts * lam / 0.5))))
+
+
 def square_wave(amplitude=1.0, period=20.0, offset=0.0):
     """``r(t)``: a square wave between ``offset +- amplitude`` (the notes' test signal).
 
@@ -92,7 +104,7 @@ def square_wave(amplitude=1.0, period=20.0, offset=0.0):
 
 
 def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_final: float = 20.0,
-             Ts: float | None = None, x0=(0.0, 0.0), substeps: int = 2, record_every: int = 1) -> SimResult:
+             Ts: float | None = None, x0=(0.0, 0.0), substeps: int | None = None, record_every: int = 1) -> SimResult:
     """Closed-loop simulation of ``controller`` on the true vehicle ``plant``.
 
     Parameters
@@ -109,8 +121,12 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
         Sample period; must equal ``controller.Ts`` (the default).
     x0 : (p0, v0), m and m/s
         Initial state; floats, or arrays of shape (n,) for a batch.
-    substeps : int >= 1
-        Runge-Kutta steps per sample.
+    substeps : int >= 1, optional
+        Runge-Kutta steps per sample.  Default: the fewest that keep
+        ``h |df/dv| <= 0.5`` up to the fastest speed the plant can reach
+        (``max(|v0|, max_speed)``), which is 1 for the notes' vehicle at
+        Ts = 0.01 s (error against a tight ``solve_ivp`` below 1e-6 m).  A batch
+        equals its single runs when both use the same ``substeps``.
     record_every : int >= 1
         Keep every ``record_every``-th sample (decimation for long runs).
 
@@ -135,7 +151,7 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
     t_final = V.positive("t_final", t_final, "s")
     if t_final < Ts * (1 - 1e-9):
         raise ValueError(f"t_final must be >= Ts = {Ts} s; got {t_final}")
-    for name, val in (("substeps", substeps), ("record_every", record_every)):
+    for name, val in (("substeps", 1 if substeps is None else substeps), ("record_every", record_every)):
         if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < 1:
             raise ValueError(f"{name} must be an integer >= 1; got {val!r}")
     n = plant.n
@@ -153,7 +169,7 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
     r_all = _reference_samples(reference, t_all)
     keep = np.arange(0, N + 1, record_every)
     K = keep.size
-    shape = (K,) if n is None else (n, K)
+    shape = (K,) if n is None else (K, n)     # time first while recording (contiguous rows)
 
     if n is None:
         p, v = float(p0), float(v0)
@@ -165,6 +181,8 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
     inv_m = 1.0 / plant.m
     alpha_m = plant.alpha * inv_m
     mu1_m, mu2_m = mu1 * inv_m, mu2 * inv_m
+    if substeps is None:
+        substeps = _auto_substeps(plant, Ts, max(float(np.max(np.abs(v0))), 0.0))
     h = Ts / substeps
     h2, h6 = h / 2.0, h / 6.0
     absf = math.fabs if n is None else np.abs
@@ -178,6 +196,7 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
     controller.reset()
     j = 0
     k = 0
+    ok = True
     try:
         with np.errstate(over="ignore", invalid="ignore"):
             for k in range(N + 1):
@@ -186,24 +205,24 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
                 if n is None:
                     T = Tmax if T > Tmax else (-Tmax if T < -Tmax else float(T))
                 else:
-                    T = np.clip(T, -Tmax, Tmax)
+                    T = np.minimum(np.maximum(T, -Tmax), Tmax)
                 if k % record_every == 0:
-                    P[..., j] = p
-                    Vv[..., j] = v
-                    Th[..., j] = T
+                    P[j] = p
+                    Vv[j] = v
+                    Th[j] = T
                     sig = controller.signals
                     if not rec:
                         # a list or tuple signal holds the components of a vector (last axis)
                         for name, val in sig.items():
                             comps = (len(val),) if isinstance(val, (list, tuple)) else ()
-                            rec[name] = np.empty(((K,) if n is None else (n, K)) + comps)
+                            rec[name] = np.empty(shape + comps)
                     for name, arr in rec.items():
                         val = sig[name]
                         if isinstance(val, (list, tuple)):
                             for i, comp in enumerate(val):
-                                arr[..., j, i] = comp
+                                arr[j, ..., i] = comp
                         else:
-                            arr[..., j] = val
+                            arr[j] = val
                     j += 1
                 if k == N:
                     break
@@ -226,8 +245,9 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
                     v = v + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
                 if n is None:
                     ok = math.isfinite(v) and math.isfinite(p) and abs(v) < 1e6
-                else:
-                    ok = bool(np.isfinite(v).all() and np.isfinite(p).all()) and float(np.max(np.abs(v))) < 1e6
+                elif k % 16 == 15 or k == N - 1:
+                    # NaN and inf persist, so checking every 16th sample loses nothing but the exact time
+                    ok = bool(np.isfinite(p).all()) and float(np.max(np.abs(v))) < 1e6
                 if not ok:
                     raise SimulationDiverged(
                         f"the simulation diverged at t = {(k + 1) * Ts:.3g} s with {controller!r}: "
@@ -237,5 +257,9 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
     except (OverflowError, FloatingPointError, ZeroDivisionError) as exc:
         raise SimulationDiverged(f"the simulation diverged at t = {k * Ts:.3g} s with {controller!r} ({exc}); "
                                  "lower the gains or raise Ts/substeps") from None
+    if n is not None:
+        # (K, n, ...) -> (n, K, ...)
+        P, Vv, Th = (np.ascontiguousarray(a.T) for a in (P, Vv, Th))
+        rec = {name: np.ascontiguousarray(np.swapaxes(a, 0, 1)) for name, a in rec.items()}
     return SimResult(t=t_all[keep], p=P, v=Vv, thrust=Th, r=r_all[keep], signals=rec,
                      controller=controller, plant=plant, x0=(p0, v0))
