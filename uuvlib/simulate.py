@@ -258,8 +258,8 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
         raise SimulationDiverged(f"the simulation diverged at t = {k * Ts:.3g} s with {controller!r} ({exc}); "
                                  "lower the gains or raise Ts/substeps") from None
     if n is not None:
-        # (K, n, ...) -> (n, K, ...)
-        P, Vv, Th = (np.ascontiguousarray(a.T) for a in (P, Vv, Th))
-        rec = {name: np.ascontiguousarray(np.swapaxes(a, 0, 1)) for name, a in rec.items()}
+        # (K, n, ...) -> (n, K, ...) as views: no copy, no second peak of memory
+        P, Vv, Th = P.T, Vv.T, Th.T
+        rec = {name: np.swapaxes(a, 0, 1) for name, a in rec.items()}
     return SimResult(t=t_all[keep], p=P, v=Vv, thrust=Th, r=r_all[keep], signals=rec,
                      controller=controller, plant=plant, x0=(p0, v0))
