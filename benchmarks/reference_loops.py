@@ -1,0 +1,245 @@
+"""The six closed loops of uuvlib written as python-control ``nlsys`` systems.
+
+These are the *baseline* for ``benchmarks/run.py``: the same plant, the same
+believed model and gains as a uuvlib controller, but in continuous time and
+integrated by ``control.input_output_response`` (``scipy.integrate.solve_ivp``).
+They are benchmark fixtures, not library code.
+
+Continuous-time versions of the discrete controllers:
+
+* plant (all loops): ``p' = v + v_c``,
+  ``v' = (alpha sat(T) - mu1 v|v| - mu2 v|v|^3) / m`` with the *true* parameters;
+* PID: integrator state ``I``, ``I' = e + (T_unsat - T)/k_i`` (back-calculation
+  at the same rate as uuvlib's ``I += Ts/k_i (T_unsat - T)`` per sample),
+  ``T = sat(-k_p e - k_i I - k_d v)``;
+* Backstepping, feedback linearization, sliding mode: static laws (no state);
+* LQR: ``x_I' = e + (T_unsat - T)/K_1``, ``T = sat(-K x)``;
+* MRAC: states ``x_I``, ``x_ref`` (3), ``Theta_hat`` (3);
+  ``x_ref' = A_ref x_ref + B_ref r + L_nu (x - x_ref) + B (T - T_unsat)`` (hedge),
+  ``Theta_hat' = Proj(Theta_hat, Gamma Phi mu e^T P_nu^-1 B)`` with the
+  "derived" projection of eq. (12) (which keeps ``|Theta_i| <= Theta_max_i``
+  in continuous time, so no clipping is needed), ``e = x - x_ref``.
+
+Two constructions are offered:
+
+* :func:`closed_loop` -- one closed-loop ``nlsys`` (the fastest way to use
+  python-control; the benchmark's baseline);
+* :func:`interconnected_loop` -- a plant ``nlsys`` and a controller ``nlsys``
+  joined by ``control.interconnect`` (the idiomatic block-diagram way).
+
+Both take a uuvlib controller instance only to read its believed model and
+gains (and, for MRAC, its design matrices); the laws themselves are written
+out here with ``math`` on floats.
+"""
+
+from __future__ import annotations
+
+import math
+
+import control as ct
+import numpy as np
+
+import uuvlib as uv
+
+__all__ = ["closed_loop", "interconnected_loop", "run", "PLANT_STATES"]
+
+PLANT_STATES = ("p", "v")
+
+
+def _sat(u, lim):
+    return lim if u > lim else (-lim if u < -lim else u)
+
+
+# ---------------------------------------------------------------------------
+# controller pieces: (state names, law(xc, r, p, v) -> (T, xc_dot))
+# ---------------------------------------------------------------------------
+def _pid(c):
+    kp, ki, kd, Tm = c.kp, c.ki, c.kd, c.model.T_max
+    if c.sigma is not None or c.antiwindup != "back-calculation":
+        raise NotImplementedError("reference PID loop: sigma=None, antiwindup='back-calculation' only")
+
+    def law(xc, r, p, v):
+        e = p - r
+        Tu = -kp * e - ki * xc[0] - kd * v
+        T = _sat(Tu, Tm)
+        # I' = e + (T_unsat - T)/k_i
+        return T, [e + ((Tu - T) / ki if ki > 0 else 0.0)]
+
+    return ("I",), law
+
+
+def _backstepping(c):
+    mdl = c.model
+    m, mu1, mu2, alpha, vc, Tm = mdl.m, mdl.mu1, mdl.mu2, mdl.alpha, mdl.v_c, mdl.T_max
+    k1, k2 = c.k1, c.k2
+
+    def law(xc, r, p, v):
+        e = p - r
+        zeta = -vc - k1 * e
+        zeta_dot = -k1 * (v + vc)
+        av = abs(v)
+        Tu = (m * (-e + zeta_dot - k2 * (v - zeta)) + mu1 * v * av + mu2 * v * av ** 3) / alpha
+        return _sat(Tu, Tm), []
+
+    return (), law
+
+
+def _feedback_linearization(c):
+    mdl = c.model
+    m, mu1, mu2, alpha, vc, Tm = mdl.m, mdl.mu1, mdl.mu2, mdl.alpha, mdl.v_c, mdl.T_max
+    k1, k2 = c.k1, c.k2
+
+    def law(xc, r, p, v):
+        nu = -k1 * (p - r) - k2 * (v + vc)
+        av = abs(v)
+        Tu = (mu1 * v * av + mu2 * v * av ** 3 + m * nu) / alpha
+        return _sat(Tu, Tm), []
+
+    return (), law
+
+
+def _sliding_mode(c):
+    vc, Tm = c.model.v_c, c.model.T_max
+    k_s, beta0, eps = c.k_s, c.beta0, c.eps
+    mu1, mu2, m_max, a_min, vcm = c.mu1_max, c.mu2_max, c.m_max, c.alpha_min, c.v_c_max
+
+    def law(xc, r, p, v):
+        s = v + vc + k_s * (p - r)
+        av = abs(v)
+        rho = (mu1 * av * av + mu2 * av ** 4 + k_s * m_max * (av + vcm)) / a_min
+        Tu = -(rho + beta0) * _sat(s / eps, 1.0)
+        return _sat(Tu, Tm), []
+
+    return (), law
+
+
+def _lqr(c):
+    k1, k2, k3 = (float(k) for k in c.K)
+    Tm = c.model.T_max
+    if c.antiwindup != "back-calculation":
+        raise NotImplementedError("reference LQR loop: antiwindup='back-calculation' only")
+
+    def law(xc, r, p, v):
+        Tu = -(k1 * xc[0] + k2 * p + k3 * v)
+        T = _sat(Tu, Tm)
+        # x_I' = e + (T_unsat - T)/K_1
+        return T, [(p - r) + (Tu - T) / k1]
+
+    return ("x_I",), law
+
+
+def _mrac(c):
+    if c.antiwindup != "back-calculation" or c.e0 != 0.0:
+        raise NotImplementedError("reference MRAC loop: antiwindup='back-calculation', e0=0 only")
+    d = c.design
+    k1, k2, k3 = (float(k) for k in d.K)
+    Aref = [[float(a) for a in row] for row in d.A_ref]
+    L = [[float(a) for a in row] for row in d.L_nu]
+    PinvB = [float(a) for a in np.linalg.solve(d.P_nu, d.B).ravel()]
+    G = [[float(a) for a in row] for row in c.Gamma]
+    tmax = [float(a) for a in c.theta_max]
+    eps, b, Tm, hedge = c.eps, float(d.b), c.model.T_max, c.hedge
+    Bref = (-1.0, 0.0, 0.0)
+
+    def law(xc, r, p, v):
+        xI = xc[0]
+        xr = xc[1:4]
+        th = xc[4:7]
+        x = (xI, p, v)
+        u_lqr = -(k1 * xI + k2 * p + k3 * v)
+        av = abs(v)
+        Phi = (u_lqr, v * av, v * av ** 3)
+        Tu = u_lqr - (th[0] * Phi[0] + th[1] * Phi[1] + th[2] * Phi[2])
+        T = _sat(Tu, Tm)
+        dT = (T - Tu) if hedge else 0.0
+        e = [x[i] - xr[i] for i in range(3)]
+        # x_ref' = A_ref x_ref + B_ref r + L_nu e + B (T - T_unsat)
+        xr_dot = [sum(Aref[i][j] * xr[j] + L[i][j] * e[j] for j in range(3)) + Bref[i] * r for i in range(3)]
+        xr_dot[2] += b * dT
+        # Theta_hat' = Proj(Theta_hat, Gamma Phi (e^T P^-1 B))          (10)
+        s = e[0] * PinvB[0] + e[1] * PinvB[1] + e[2] * PinvB[2]
+        th_dot = []
+        for i in range(3):
+            y = s * (G[i][0] * Phi[0] + G[i][1] * Phi[1] + G[i][2] * Phi[2])
+            tm2 = tmax[i] * tmax[i]
+            f = ((1.0 + eps) * th[i] * th[i] - tm2) / (eps * tm2)
+            th_dot.append((1.0 - f) * y if (f > 0.0 and y * th[i] > 0.0) else y)
+        # x_I' = e + (T_unsat - T)/K_1
+        xI_dot = (p - r) + (Tu - T) / k1
+        return T, [xI_dot] + xr_dot + th_dot
+
+    names = ("x_I", "xr_I", "xr_p", "xr_v", "th_u", "th_1", "th_2")
+    return names, law
+
+
+_LAWS = {uv.PID: _pid, uv.Backstepping: _backstepping, uv.FeedbackLinearization: _feedback_linearization,
+         uv.SlidingMode: _sliding_mode, uv.LQR: _lqr, uv.MRAC: _mrac}
+
+
+def _law(ctrl):
+    try:
+        return _LAWS[type(ctrl)](ctrl)
+    except KeyError:
+        raise TypeError(f"no reference loop for {type(ctrl).__name__}") from None
+
+
+def _plant_rhs(truth):
+    m, mu1, mu2, alpha, vc, Tm = (float(truth.m), float(truth.mu1), float(truth.mu2), float(truth.alpha),
+                                  float(truth.v_c), float(truth.T_max))
+
+    def f(p, v, T):
+        T = _sat(T, Tm)
+        av = abs(v)
+        return v + vc, (alpha * T - mu1 * v * av - mu2 * v * av ** 3) / m
+
+    return f
+
+
+def closed_loop(ctrl, truth) -> ct.NonlinearIOSystem:
+    """One closed-loop ``nlsys``: input ``r``, states ``(p, v, controller states)``, outputs ``(p, v, T)``."""
+    names, law = _law(ctrl)
+    plant = _plant_rhs(truth)
+
+    def updfcn(t, x, u, params):
+        p, v = x[0], x[1]
+        T, xc_dot = law(x[2:], u[0], p, v)
+        pd, vd = plant(p, v, T)
+        return [pd, vd] + xc_dot
+
+    def outfcn(t, x, u, params):
+        T, _ = law(x[2:], u[0], x[0], x[1])
+        return [x[0], x[1], T]
+
+    return ct.nlsys(updfcn, outfcn, states=list(PLANT_STATES) + list(names), inputs=["r"],
+                    outputs=["p", "v", "T"], name=f"loop_{type(ctrl).__name__}")
+
+
+def interconnected_loop(ctrl, truth) -> ct.InterconnectedSystem:
+    """Plant ``nlsys`` (input T) and controller ``nlsys`` (inputs r, p, v) joined by ``interconnect``."""
+    names, law = _law(ctrl)
+    plant_f = _plant_rhs(truth)
+
+    plant = ct.nlsys(lambda t, x, u, params: list(plant_f(x[0], x[1], u[0])),
+                     lambda t, x, u, params: [x[0], x[1]],
+                     states=list(PLANT_STATES), inputs=["T"], outputs=["p", "v"], name="plant")
+    if names:
+        controller = ct.nlsys(lambda t, x, u, params: law(x, u[0], u[1], u[2])[1],
+                              lambda t, x, u, params: [law(x, u[0], u[1], u[2])[0]],
+                              states=list(names), inputs=["r", "p", "v"], outputs=["T"], name="controller")
+    else:
+        controller = ct.nlsys(None, lambda t, x, u, params: [law((), u[0], u[1], u[2])[0]],
+                              inputs=["r", "p", "v"], outputs=["T"], name="controller")
+    return ct.interconnect([plant, controller], inplist=["r"], outlist=["p", "v", "T"],
+                           name=f"interconnect_{type(ctrl).__name__}")
+
+
+def run(sys, t, reference=1.0, **solve_ivp_kwargs):
+    """``control.input_output_response`` of ``sys`` with ``t_eval = t``.
+
+    Every loop starts from rest with zero controller states (MRAC: ``x_ref(0) = x(0) = 0``,
+    ``Theta_hat(0) = 0``, as uuvlib).  Returns the ``TimeResponseData``;
+    ``.outputs`` is ``(3, len(t))`` = (p, v, T).
+    """
+    x0 = np.zeros(sys.nstates)
+    return ct.input_output_response(sys, t, reference, x0, evaluation_times=t,
+                                    solve_ivp_kwargs=solve_ivp_kwargs or None)

@@ -1,0 +1,495 @@
+"""Performance figures of uuvlib, measured side by side in one run, printed as one table.
+
+Run from anywhere::
+
+    python benchmarks/run.py               # figures 1-5 (about 1-2 min on 2 cores)
+    python benchmarks/run.py --profile     # + cProfile of the two slowest controllers
+    python benchmarks/run.py --notebooks   # + figure 6, the notebook suite under nbval
+    python benchmarks/run.py --only 1,4    # a subset of the figures
+
+Progress goes to stderr; stdout carries the table (and, with ``--profile``, the
+profile section after it).  Benchmarks are not tests: a FAIL row is a
+measurement against a target, and the script exits 0 either way.  The targets
+are ratios against a baseline measured in the same process, so they carry over
+between machines better than absolute limits (figure 3 is the exception: its
+30 ms budget is what a slider needs to feel live).
+
+Common scenario: believed model ``uv.VehicleParams()``, truth
+``uv.VehicleParams(v_c=0.5).perturbed(0.2, seed=1)``, 1 m step, 20 s at
+``Ts = 0.01`` (2001 samples), every controller at its default gains.
+
+Methods
+-------
+All times come from ``time.perf_counter``; ``gc.collect()`` runs before each
+timed call (the collector stays enabled during it, as in real use).  Every
+timed function is called once untimed first (warm-up: lazy imports, LQR/CARE
+designs, caches); for python-control the tight-tolerance run of figure 1 is
+that warm-up.
+
+1. **Single run vs python-control.**  ``uv.simulate(ctrl, truth)`` (controller
+   built once outside the timer; ``simulate`` resets it) is timed best-of-14:
+   7 runs before and 7 after the python-control runs, so that a change in
+   machine load during the figure affects both sides.
+   The baseline is the same closed loop in continuous time
+   (``benchmarks/reference_loops.py``: one closed-loop ``control.nlsys``)
+   integrated by ``control.input_output_response`` with ``t_eval`` at the same
+   2001 points, best-of-3 (fewer once 1.5 s are spent: MRAC with RK45 takes
+   over a second per run) for each of two solvers: the default RK45 and LSODA
+   (which handles MRAC's stiff observer, ``L_nu ~ 1000 I``).  The ratio uses
+   the *faster* of the two, so it is the conservative one.  The same loop built
+   as plant + controller ``nlsys`` joined by ``control.interconnect`` (RK45,
+   one run) is shown for reference.  Sanity column: ``max_t |p_uuvlib - p_ct|``
+   against a tight-tolerance run (LSODA, rtol 1e-8, atol 1e-10), so it measures
+   sampling (zero-order hold at ``Ts``), not solver error.
+   Target: ``t_ct / t_uuvlib >= 20`` for every controller.
+2. **Monte Carlo batch.**  ``uv.simulate(ctrl, VehicleParams.sample(1000, 0.2,
+   seed=0, v_c=0.5))``, best-of-3 passes over the six controllers; each pass
+   also times the single run (3 runs), interleaved with the batch runs, and
+   the ratio uses the best of those 9.  Target: ``t_batch / t_single <= 10``.
+   Also printed: the speed-up over 1000 single runs estimated as
+   ``1000 t_single / t_batch``, and the wall time of one pass over all six
+   controllers (best of the 3 passes).
+3. **Slider round trip, kernel side.**  Matplotlib backend Agg.  For each
+   ``uv.widgets.StepExplorer(C)`` (defaults: t_final = 30 s, the chapter's
+   panels) the first gain slider is set to 20 distinct values near its default
+   (``default * (1 +- 0.01 j)``); each change runs the widget's own observer
+   (``refresh``: build controller and plant, ``simulate``, ``set_data``,
+   metrics readout) and is followed by a forced ``fig.canvas.draw()``.  The
+   widget falls back to an ``Output`` area on a non-ipympl canvas; its
+   ``display`` call (a ``print`` outside a kernel) is silenced.  Median over
+   the 20 changes; target <= 30 ms.  The break-down (simulate, set_data, rest
+   of refresh = metrics and readout, draw) comes from timing wrappers on the
+   instance's ``run`` and ``figure.update``.  Next to it: the full re-render
+   that ``interact`` + the inline backend performs per event (simulate,
+   metrics, a new figure as ``uv.plotting.plot_step`` builds it, ``savefig``
+   to PNG in memory with ``bbox_inches="tight"``, close), median over the
+   first 10 of the same values; the ratio is full / set_data.  ``plot_step``
+   ends with ``draw_idle``, which on Agg is a full draw of its own; the
+   benchmark builds the same ``StepFigure`` with ``update(res, draw=False)``
+   so that the PNG render is the only one (the conservative comparison).
+4. **Import.**  ``python -c "import uuvlib"`` in a fresh subprocess, median of
+   5 (``python -c "pass"`` and ``python -c "import numpy"``, the floor, shown
+   next to it; the ratio is against the bare interpreter).  A separate
+   subprocess checks that ``sympy``, ``ipywidgets``, ``jupyterlab`` and
+   ``IPython`` are not in ``sys.modules`` after ``import uuvlib``.
+5. **Memory.**  In a fresh subprocess per setting: a batch of 10,000 vehicles,
+   20 s at Ts = 0.01, ``uv.PID``, with ``record_every=1`` and ``10``, simulated
+   twice after the plant and controller are built: once untraced for the
+   peak-RSS increase (``VmHWM`` after minus before) and the wall time, once
+   under ``tracemalloc`` for the peak of traced bytes (numpy reports its
+   buffers to tracemalloc; tracemalloc's own bookkeeping inflates RSS, hence
+   two runs).  Recorded bytes = the ``nbytes`` of every array in the
+   ``SimResult`` (t, p, v, thrust, r, signals).  Criterion:
+   ``max(traced peak, RSS increase) <= 1.5 x recorded + F`` with a fixed
+   overhead ``F = 16 MiB``, which covers the per-step temporaries of ``(n,)``
+   arrays (about 40 alive at once = 3 MiB at n = 10,000) and the ``(N+1,)``
+   time and reference vectors; it does not grow with ``n k``.
+6. **Notebook suite** (``--notebooks``).  ``pytest --nbval-lax
+   --nbval-current-env notebooks/`` in the repository root, one run, wall
+   time; PASS when pytest exits 0.
+
+Profile (``--profile``).  ``cProfile`` of one single run and one 1000-vehicle
+batch run of the two controllers with the slowest single runs in figure 1
+(figure 1 is measured first if it was not selected); top 10 functions by
+internal time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import cProfile
+import gc
+import io
+import json
+import os
+import platform
+import pstats
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+
+import uuvlib as uv  # noqa: E402
+
+import reference_loops as rl  # noqa: E402  (benchmarks/ is sys.path[0] when run as a script)
+
+REPO = Path(__file__).resolve().parent.parent
+TS = 0.01
+T_FINAL = 20.0
+T_EVAL = np.arange(int(round(T_FINAL / TS)) + 1) * TS    # the same 2001 points as uuvlib
+BELIEF = uv.VehicleParams()
+TRUTH = uv.VehicleParams(v_c=0.5).perturbed(0.2, seed=1)
+HEAVY = ("sympy", "ipywidgets", "jupyterlab", "IPython")
+
+
+def log(msg):
+    print(msg, file=sys.stderr, flush=True)
+
+
+def timed(fn, repeat, warmup=1):
+    """Times (s) of ``repeat`` calls of ``fn`` after ``warmup`` untimed calls; returns (times, last value)."""
+    out = None
+    for _ in range(warmup):
+        out = fn()
+    times = []
+    for _ in range(repeat):
+        gc.collect()
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return times, out
+
+
+def timed_budget(fn, repeat=3, budget=1.5):
+    """Like :func:`timed` without warm-up, but stops repeating once ``budget`` seconds are spent."""
+    times, out = [], None
+    while len(times) < repeat and sum(times) < budget:
+        gc.collect()
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return times, out
+
+
+def ms(seconds):
+    return f"{seconds * 1e3:.1f} ms" if seconds < 10 else f"{seconds:.1f} s"
+
+
+class Table:
+    """Rows of (figure, case, target, measured, ratio, extra, status)."""
+
+    HEAD = ("#", "case", "target", "measured", "ratio", "extra", "status")
+
+    def __init__(self):
+        self.rows = []
+
+    def add(self, fig, case, target, measured, ratio, extra, ok):
+        status = "PASS" if ok is True else ("FAIL" if ok is False else str(ok))
+        self.rows.append((str(fig), case, target, measured, ratio, extra, status))
+
+    def render(self):
+        cols = list(zip(self.HEAD, *self.rows))
+        width = [max(len(x) for x in c) for c in cols]
+        line = "  ".join("-" * w for w in width)
+        out = ["  ".join(h.ljust(w) for h, w in zip(self.HEAD, width)), line]
+        last = None
+        for r in self.rows:
+            if last is not None and r[0] != last:
+                out.append(line)
+            last = r[0]
+            out.append("  ".join(x.ljust(w) for x, w in zip(r, width)))
+        return "\n".join(out)
+
+
+# ---------------------------------------------------------------------------
+# figure 1: single run vs python-control
+# ---------------------------------------------------------------------------
+def fig_single(table, state):
+    single = {}
+    for C in uv.CONTROLLERS:
+        ctrl = C(BELIEF, TS)
+        t_uv, res = timed(lambda: uv.simulate(ctrl, TRUTH, 1.0, T_FINAL), repeat=7)
+        sys_cl = rl.closed_loop(ctrl, TRUTH)
+        ref = rl.run(sys_cl, T_EVAL, 1.0, method="LSODA", rtol=1e-8, atol=1e-10)   # also the warm-up
+        dp = float(np.max(np.abs(res.p - ref.outputs[0])))
+        t_rk45, _ = timed_budget(lambda: rl.run(sys_cl, T_EVAL, 1.0))
+        t_lsoda, _ = timed_budget(lambda: rl.run(sys_cl, T_EVAL, 1.0, method="LSODA"))
+        sys_ic = rl.interconnected_loop(ctrl, TRUTH)
+        t_ic, _ = timed(lambda: rl.run(sys_ic, T_EVAL, 1.0), repeat=1, warmup=0)
+        t_uv += timed(lambda: uv.simulate(ctrl, TRUTH, 1.0, T_FINAL), repeat=7, warmup=0)[0]
+        best_uv = min(t_uv)
+        best_ct = min(min(t_rk45), min(t_lsoda))
+        single[C] = best_uv
+        ratio = best_ct / best_uv
+        table.add(1, f"{C.__name__} single run", "ct/uuvlib >= 20x",
+                  f"uuvlib {ms(best_uv)}; ct RK45 {ms(min(t_rk45))}, LSODA {ms(min(t_lsoda))}",
+                  f"{ratio:.1f}x", f"max|dp| {dp * 1e3:.2f} mm; interconnect RK45 {ms(min(t_ic))} ({min(t_ic) / best_uv:.0f}x)",
+                  ratio >= 20)
+        log(f"  fig 1 {C.__name__}: uuvlib {ms(best_uv)}, ct {ms(best_ct)}")
+    state["single"] = single
+
+
+# ---------------------------------------------------------------------------
+# figure 2: Monte Carlo batch
+# ---------------------------------------------------------------------------
+def fig_batch(table, state):
+    batch = uv.VehicleParams.sample(1000, 0.2, seed=0, v_c=0.5)
+    ctrls = {C: C(BELIEF, TS) for C in uv.CONTROLLERS}
+    for c in ctrls.values():           # warm-up
+        uv.simulate(c, batch, 1.0, T_FINAL)
+        uv.simulate(c, TRUTH, 1.0, T_FINAL)
+    passes, singles = [], {C: [] for C in ctrls}
+    for _ in range(3):
+        per = {}
+        for C, c in ctrls.items():
+            singles[C] += timed(lambda: uv.simulate(c, TRUTH, 1.0, T_FINAL), repeat=3, warmup=0)[0]
+            gc.collect()
+            t0 = time.perf_counter()
+            uv.simulate(c, batch, 1.0, T_FINAL)
+            per[C] = time.perf_counter() - t0
+        passes.append(per)
+    for C in uv.CONTROLLERS:
+        tb = min(p[C] for p in passes)
+        ts = min(singles[C])
+        ratio = tb / ts
+        table.add(2, f"{C.__name__} batch of 1000", "batch/single <= 10x",
+                  f"batch {ms(tb)}; single {ms(ts)}", f"{ratio:.1f}x",
+                  f"vs 1000 single runs: {1000 * ts / tb:.1f}x faster", ratio <= 10)
+        log(f"  fig 2 {C.__name__}: {ms(tb)}")
+    wall = min(sum(p.values()) for p in passes)
+    table.add(2, "all six x 1000 (one pass)", "(report)", f"wall {ms(wall)}", "", "best of 3 passes", "INFO")
+
+
+# ---------------------------------------------------------------------------
+# figure 3: slider round trip
+# ---------------------------------------------------------------------------
+def _wrap_timer(fn, sink):
+    def wrapper(*a, **k):
+        t0 = time.perf_counter()
+        out = fn(*a, **k)
+        sink.append(time.perf_counter() - t0)
+        return out
+    return wrapper
+
+
+def fig_widgets(table, state, n_changes=20, n_full=10):
+    import matplotlib.pyplot as plt
+
+    for C in uv.CONTROLLERS:
+        with contextlib.redirect_stdout(io.StringIO()):
+            ex = uv.widgets.StepExplorer(C)
+        canvas = ex.figure.fig.canvas
+        canvas.draw()
+        # Agg's draw_idle draws at once; ipympl's only schedules the one draw that the
+        # forced canvas.draw() below stands for.  Make it a no-op so each change draws once.
+        canvas.draw_idle = lambda *args, **kwargs: None
+        spec = ex.gain_specs[0]
+        slider = ex.sliders[spec.name]
+        default = float(slider.value)
+        values = [default * (1 + 0.01 * ((j + 2) // 2) * (1 if j % 2 == 0 else -1)) for j in range(n_changes)]
+        t_run, t_upd = [], []
+        ex.run = _wrap_timer(ex.run, t_run)
+        ex.figure.update = _wrap_timer(ex.figure.update, t_upd)
+        total, refresh, draw, errors = [], [], [], 0
+        sink = io.StringIO()
+        for val in values:
+            gc.collect()
+            with contextlib.redirect_stdout(sink):
+                t0 = time.perf_counter()
+                slider.value = val             # observer -> ex.refresh()
+                t1 = time.perf_counter()
+                canvas.draw()
+                t2 = time.perf_counter()
+            errors += ex.error is not None
+            total.append(t2 - t0)
+            refresh.append(t1 - t0)
+            draw.append(t2 - t1)
+        med = statistics.median(total)
+        med_run, med_upd = statistics.median(t_run), statistics.median(t_upd)
+        rest = statistics.median([r - a - b for r, a, b in zip(refresh, t_run, t_upd)])
+
+        # the same updates as a full re-render (interact + inline)
+        panels = ex.figure.panels
+        full = []
+        for val in values[:n_full]:
+            v = ex.values()
+            v[spec.name] = val
+            gc.collect()
+            t0 = time.perf_counter()
+            res = ex.run(v)
+            res.metrics().summary()
+            # plot_step(res, panels, ...) without its draw_idle (an extra full draw on Agg):
+            # the PNG render below is then the only one, so the ratio is conservative
+            sf = uv.plotting.StepFigure(panels, figsize=(8.0, 6.5), title=C.name).update(res, draw=False)
+            buf = io.BytesIO()
+            sf.fig.savefig(buf, format="png", bbox_inches="tight")
+            plt.close(sf.fig)
+            full.append(time.perf_counter() - t0)
+        plt.close(ex.figure.fig)
+        med_full = statistics.median(full)
+        table.add(3, f"{C.__name__} slider {spec.name}", "median <= 30 ms",
+                  f"{ms(med)}; full re-render {ms(med_full)}", f"{med_full / med:.1f}x",
+                  f"sim {ms(med_run)} set_data {ms(med_upd)} "
+                  f"metrics+readout {ms(rest)} draw {ms(statistics.median(draw))}"
+                  + (f"; {errors} errors" if errors else ""),
+                  med <= 0.030)
+        log(f"  fig 3 {C.__name__}: {ms(med)} (full {ms(med_full)})")
+
+
+# ---------------------------------------------------------------------------
+# figure 4: import
+# ---------------------------------------------------------------------------
+def _subprocess_time(code, repeat=5):
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", code], check=True, cwd="/")
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def fig_import(table, state):
+    t_py = _subprocess_time("pass")
+    t_np = _subprocess_time("import numpy")
+    t_uv = _subprocess_time("import uuvlib")
+    probe = ("import json, sys, uuvlib\n"
+             f"print(json.dumps({{m: m in sys.modules for m in {list(HEAVY) + ['control', 'scipy', 'matplotlib']}}}))")
+    loaded = json.loads(subprocess.run([sys.executable, "-c", probe], check=True, cwd="/",
+                                       capture_output=True, text=True).stdout)
+    table.add(4, "python -c 'import uuvlib'", "(report)", f"{ms(t_uv)} median of 5",
+              f"{t_uv / t_py:.1f}x", f"bare interpreter {ms(t_py)}; python -c 'import numpy' {ms(t_np)}", "INFO")
+    bad = [m for m in HEAVY if loaded[m]]
+    table.add(4, "/".join(HEAVY) + " after import", "none loaded",
+              "loaded: " + (", ".join(bad) or "none"), "",
+              "control/scipy/matplotlib loaded: " + (", ".join(m for m in ("control", "scipy", "matplotlib") if loaded[m]) or "none"),
+              not bad)
+    log(f"  fig 4: {ms(t_uv)}")
+
+
+# ---------------------------------------------------------------------------
+# figure 5: memory
+# ---------------------------------------------------------------------------
+_MEM_PROBE = r"""
+import gc, json, sys, time, tracemalloc
+import uuvlib as uv
+
+def status(key):
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith(key):
+                return int(line.split()[1]) * 1024
+
+every = int(sys.argv[1])
+plant = uv.VehicleParams.sample(10_000, 0.2, seed=0, v_c=0.5)
+ctrl = uv.PID(uv.VehicleParams(), 0.01)
+uv.simulate(ctrl, uv.VehicleParams(v_c=0.5), 1.0, 0.1)      # warm-up, small
+# run 1, untraced: peak RSS (VmHWM) increase and wall time
+hwm0 = status("VmHWM:")
+t0 = time.perf_counter()
+res = uv.simulate(ctrl, plant, 1.0, 20.0, record_every=every)
+wall = time.perf_counter() - t0
+rss_delta = status("VmHWM:") - hwm0
+arrays = [res.t, res.p, res.v, res.thrust, res.r] + list(res.signals.values())
+recorded = int(sum(a.nbytes for a in arrays))
+shape = list(res.p.shape)
+del res, arrays
+gc.collect()
+# run 2, traced: peak of the bytes numpy and Python allocate during simulate (incl. the result)
+tracemalloc.start()
+res = uv.simulate(ctrl, plant, 1.0, 20.0, record_every=every)
+cur, peak = tracemalloc.get_traced_memory()
+tracemalloc.stop()
+print(json.dumps({"peak": peak, "recorded": recorded, "rss_delta": rss_delta, "shape": shape, "wall": wall}))
+"""
+
+MIB = 2 ** 20
+FIXED_OVERHEAD = 16 * MIB
+
+
+def fig_memory(table, state):
+    for every in (1, 10):
+        out = subprocess.run([sys.executable, "-c", _MEM_PROBE, str(every)], check=True, cwd="/",
+                             capture_output=True, text=True)
+        d = json.loads(out.stdout)
+        limit = 1.5 * d["recorded"] + FIXED_OVERHEAD
+        worst = max(d["peak"], d["rss_delta"])
+        table.add(5, f"PID 10k x 20 s, record_every={every}", "peak <= 1.5 rec + 16 MiB",
+                  f"traced peak {d['peak'] / MIB:.0f} MiB, RSS +{d['rss_delta'] / MIB:.0f} MiB; "
+                  f"recorded {d['recorded'] / MIB:.0f} MiB",
+                  f"{worst / d['recorded']:.2f}x",
+                  f"limit {limit / MIB:.0f} MiB; arrays {tuple(d['shape'])}; run {ms(d['wall'])}",
+                  worst <= limit)
+        log(f"  fig 5 record_every={every}: peak {d['peak'] / MIB:.0f} MiB, RSS +{d['rss_delta'] / MIB:.0f} MiB")
+
+
+# ---------------------------------------------------------------------------
+# figure 6: notebooks
+# ---------------------------------------------------------------------------
+def fig_notebooks(table, state):
+    nbdir = REPO / "notebooks"
+    nbs = sorted(nbdir.glob("*.ipynb"))
+    cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+           "--nbval-lax", "--nbval-current-env", "notebooks/"]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    tail = (proc.stdout.strip().splitlines() or [""])[-1]
+    ok = proc.returncode == 0 if nbs else "N/A"
+    table.add(6, f"nbval notebooks/ ({len(nbs)} notebooks)", "exit 0 (report time)", f"wall {ms(wall)}", "",
+              f"pytest rc={proc.returncode}: {tail[:70]}", ok)
+    log(f"  fig 6: {ms(wall)} rc={proc.returncode}")
+
+
+# ---------------------------------------------------------------------------
+# profile
+# ---------------------------------------------------------------------------
+def profile_section(state):
+    if "single" not in state:
+        fig_single(Table(), state)
+    slowest = sorted(state["single"], key=state["single"].get, reverse=True)[:2]
+    batch = uv.VehicleParams.sample(1000, 0.2, seed=0, v_c=0.5)
+    out = ["", "=" * 100, "PROFILE (cProfile, top 10 by internal time)", "=" * 100]
+    for C in slowest:
+        ctrl = C(BELIEF, TS)
+        for label, plant in (("single run", TRUTH), ("batch of 1000", batch)):
+            uv.simulate(ctrl, plant, 1.0, T_FINAL)            # warm-up
+            pr = cProfile.Profile()
+            pr.enable()
+            uv.simulate(ctrl, plant, 1.0, T_FINAL)
+            pr.disable()
+            s = io.StringIO()
+            st = pstats.Stats(pr, stream=s)
+            st.strip_dirs().sort_stats("tottime").print_stats(10)
+            text = s.getvalue().strip().splitlines()
+            start = next(i for i, ln in enumerate(text) if ln.lstrip().startswith("ncalls"))
+            out.append(f"\n--- {C.__name__}, {label}: {st.total_calls} calls, {st.total_tt * 1e3:.0f} ms under cProfile")
+            out.extend(text[start:])
+    return "\n".join(out)
+
+
+FIGURES = {1: fig_single, 2: fig_batch, 3: fig_widgets, 4: fig_import, 5: fig_memory, 6: fig_notebooks}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--notebooks", action="store_true", help="also time the notebook suite under nbval (figure 6)")
+    ap.add_argument("--profile", action="store_true", help="cProfile the two slowest controllers")
+    ap.add_argument("--only", default=None, help="comma-separated figure numbers, e.g. 1,4")
+    args = ap.parse_args(argv)
+    figs = [1, 2, 3, 4, 5] + ([6] if args.notebooks else [])
+    if args.only:
+        figs = [int(x) for x in args.only.split(",")]
+    table, state = Table(), {}
+    load0 = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    spent = {}
+    for f in figs:
+        log(f"figure {f} ...")
+        t1 = time.perf_counter()
+        FIGURES[f](table, state)
+        spent[f] = time.perf_counter() - t1
+    prof = profile_section(state) if args.profile else ""
+    import control
+    import matplotlib as mpl
+    print(f"uuvlib {uv.__version__} | Python {platform.python_version()} | numpy {np.__version__} | "
+          f"control {control.__version__} | matplotlib {mpl.__version__} ({mpl.get_backend()}) | "
+          f"{os.cpu_count()} CPUs | load average {load0:.1f} at start, {os.getloadavg()[0]:.1f} at end")
+    print(table.render())
+    print(f"\ntotal benchmark time {time.perf_counter() - t0:.0f} s ("
+          + ", ".join(f"fig {f} {t:.0f} s" for f, t in spent.items())
+          + (", profile" if prof else "") + ")")
+    if prof:
+        print(prof)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
