@@ -47,8 +47,8 @@ def _range_text(low, high, low_open, high_open, unit) -> str:
     return f" (finite{u})" if u else " (finite)"
 
 
-def _check_range(name, arr, low, high, low_open, high_open, unit, original):
-    allowed = _range_text(low, high, low_open, high_open, unit)
+def _check_range(name, arr, low, high, low_open, high_open, unit, original, allowed=None):
+    allowed = allowed or _range_text(low, high, low_open, high_open, unit)
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite{allowed}; got {_describe(original)}")
     bad = np.zeros(arr.shape, dtype=bool)
@@ -61,18 +61,19 @@ def _check_range(name, arr, low, high, low_open, high_open, unit, original):
 
 
 def real_array(name: str, value, *, shape=None, low=None, high=None, low_open=False,
-               high_open=False, unit: str = "", ndim=None) -> np.ndarray:
+               high_open=False, unit: str = "", ndim=None, allowed=None) -> np.ndarray:
     """Return ``value`` as a float array after checking type, shape and range.
 
     ``shape`` may contain ``None`` for "any length"; ``ndim`` restricts the
     number of dimensions when ``shape`` is not given.
     """
+    what = allowed or " a real number or array of numbers"
     if isinstance(value, (str, bytes, dict, set)) or value is None:
-        raise TypeError(f"{name} must be a real number or array of numbers; got {type(value).__name__}")
+        raise TypeError(f"{name} must be{what}; got {type(value).__name__}")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a real number or array of numbers; got {_describe(value)}") from None
+        raise TypeError(f"{name} must be{what}; got {_describe(value)}") from None
     if shape is not None:
         ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))
         if not ok:
@@ -80,7 +81,7 @@ def real_array(name: str, value, *, shape=None, low=None, high=None, low_open=Fa
             raise ValueError(f"{name} must have shape {want}; got shape {arr.shape}")
     elif ndim is not None and arr.ndim not in ((ndim,) if isinstance(ndim, int) else ndim):
         raise ValueError(f"{name} must have {ndim} dimension(s); got shape {arr.shape}")
-    _check_range(name, arr, low, high, low_open, high_open, unit, value)
+    _check_range(name, arr, low, high, low_open, high_open, unit, value, allowed)
     return arr
 
 

@@ -9,6 +9,7 @@ answers are computed here from the library, so they cannot drift from the code.
 
 from __future__ import annotations
 
+import html
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,7 +33,7 @@ class Feedback:
 
     def _repr_html_(self):
         color = {"correct": "#070", "incorrect": "#b00", "unanswered": "#666"}[self.status]
-        return f"<span style='color:{color}'>{self}</span>"
+        return f"<span style='color:{color}'>{html.escape(str(self))}</span>"
 
     __repr__ = __str__
 
@@ -130,7 +131,7 @@ EXERCISES = {e.name: e for e in (
 
 def check(name: str, answer) -> Feedback:
     """Check ``answer`` to exercise ``name``; never raises."""
-    ex = EXERCISES.get(name)
+    ex = EXERCISES.get(name) if isinstance(name, str) else None
     if ex is None:
         return Feedback(str(name), "incorrect", f"no exercise called {name!r}; known: {', '.join(sorted(EXERCISES))}")
     if answer is None or answer is Ellipsis:

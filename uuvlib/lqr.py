@@ -27,13 +27,26 @@ Q_NOTES = np.diag([2.0, 0.0, 200.0])
 R_NOTES = 0.02
 
 
+def _psd(name, M, diag_ok=True):
+    """A symmetric positive semidefinite 3x3 matrix from a matrix or (if ``diag_ok``) a length-3 diagonal."""
+    if M is None or isinstance(M, (str, bytes, dict)):
+        raise TypeError(f"{name} must be an array of shape (3, 3)" + (" or (3,) (the diagonal)" if diag_ok else "")
+                        + f" of real numbers; got {type(M).__name__}")
+    M = V.real_array(name, M, ndim=(1, 2) if diag_ok else 2)
+    if M.ndim == 1:
+        M = np.diag(V.real_array(name, M, shape=(3,), low=0.0))
+    M = V.real_array(name, M, shape=(3, 3))
+    if not np.allclose(M, M.T) or np.min(np.linalg.eigvalsh((M + M.T) / 2)) < -1e-12:
+        raise ValueError(f"{name} must be a symmetric positive semidefinite 3x3 matrix"
+                         + (" (or a length-3 diagonal >= 0)" if diag_ok else ""))
+    return M
+
+
 def _weights(Q, R):
-    Q = np.asarray(Q, dtype=float) if not np.isscalar(Q) else Q
-    if np.ndim(Q) == 1:
-        Q = np.diag(V.real_array("Q", Q, shape=(3,), low=0.0))
-    Q = V.real_array("Q", Q, shape=(3, 3))
-    if not np.allclose(Q, Q.T) or np.min(np.linalg.eigvalsh((Q + Q.T) / 2)) < -1e-12:
-        raise ValueError("Q must be a symmetric positive semidefinite 3x3 matrix (or a length-3 diagonal >= 0)")
+    Q = _psd("Q", Q)
+    if not Q[0, 0] > 0.0:
+        raise ValueError(f"Q[0, 0] (the weight on the integral of the error) must be > 0; got {Q[0, 0]!r}: "
+                         "without it the integrator is not driven and the vehicle never moves")
     R = V.positive("R", R, "1/N^2")
     return Q, R
 
@@ -235,7 +248,7 @@ def mrac_design(b=0.08, Q=Q_NOTES, R=R_NOTES, nu=1e-3, Q0=None) -> MRACDesign:
     b = V.positive("b", b, "1/kg")
     Q, R = _weights(Q, R)
     nu = V.positive("nu", nu)
-    Q0 = np.zeros((3, 3)) if Q0 is None else V.real_array("Q0", Q0, shape=(3, 3))
+    Q0 = np.zeros((3, 3)) if Q0 is None else _psd("Q0", Q0, diag_ok=False)
     d = _mrac_cached(b, tuple(Q.ravel().tolist()), R, nu, tuple(Q0.ravel().tolist()))
     # a fresh copy of every array, so a caller cannot alter the cached design
     return dataclasses.replace(d, **{f.name: np.array(getattr(d, f.name)) for f in dataclasses.fields(d)
@@ -263,12 +276,25 @@ def proj(theta, y, theta_max, eps=0.1, variant="derived"):
 
     Returns
     -------
-    float or ndarray, the projected direction (a float when all inputs are floats).
+    ndarray (or float for float inputs), the projected direction.
     """
-    if not (isinstance(theta, float) and isinstance(y, float) and isinstance(theta_max, float)):
-        theta = np.asarray(theta, dtype=float)
-        y = np.asarray(y, dtype=float)
-        theta_max = np.asarray(theta_max, dtype=float)
+    V.choice("variant", variant, ("derived", "notes"))
+    eps = V.positive("eps", eps)
+    scalar = all(np.ndim(a) == 0 for a in (theta, y, theta_max))
+    theta = V.real_array("theta", theta)
+    y = V.real_array("y", y)
+    theta_max = V.real_array("theta_max", theta_max, low=0.0, low_open=True)
+    try:
+        np.broadcast_shapes(theta.shape, y.shape, theta_max.shape)
+    except ValueError:
+        raise ValueError(f"theta, y and theta_max must have matching shapes; got {theta.shape}, {y.shape}, "
+                         f"{theta_max.shape}") from None
+    out = _proj(theta, y, theta_max, eps, variant)
+    return float(out) if scalar else out
+
+
+def _proj(theta, y, theta_max, eps, variant="derived"):
+    """:func:`proj` without the checks: floats or arrays (the MRAC update's hot path)."""
     tm2 = theta_max * theta_max
     # f(Theta) = ((1 + eps) Theta^2 - Theta_max^2) / (eps Theta_max^2)
     f = ((1.0 + eps) * theta * theta - tm2) / (eps * tm2)
@@ -345,9 +371,12 @@ class MRAC(LQR):
         default moves the estimates toward ``Theta*`` within a few square-wave
         periods while all 16 corners and the saturating steps stay stable.
     theta_max : (3,) array_like, > 0
-        Projection bounds ``|Theta_i| <= Theta_max_i``.  Default (2, 60, 40),
+        Projection bounds ``|Theta_i| <= Theta_max_i``.  Default (0.6, 60, 40),
         which contains the ideal values of every +-20 % vehicle; the notes'
-        ``Theta_max = 2`` does not (ERRATA.md, E11).
+        ``Theta_max = 2`` does not (ERRATA.md, E11).  Keep ``Theta_max[0] < 1``:
+        ``u = (1 - Theta_u) u_lqr + ...``, and ``Theta_u > 1`` reverses the sign
+        of the baseline, which stalls the vehicle on long saturated steps
+        (ERRATA.md, E18).
     eps : float, > 0
         Projection transition width (0.1).
     e0, delta : float
@@ -376,17 +405,20 @@ class MRAC(LQR):
     internals = ("integrator", "x_ref", "theta_hat", "u_ad", "e")
 
     def __init__(self, model, Ts=0.01, Q=Q_NOTES, R=R_NOTES, nu=1e-3, Gamma=(1e3, 1e6, 1e7),
-                 theta_max=(2.0, 60.0, 40.0), eps=0.1, e0=0.0, delta=0.5, b=None, hedge=True,
+                 theta_max=(0.6, 60.0, 40.0), eps=0.1, e0=0.0, delta=0.5, b=None, hedge=True,
                  antiwindup="back-calculation"):
         Controller.__init__(self, model, Ts)
         self.Q, self.R = _weights(Q, R)
         self.antiwindup = V.choice("antiwindup", antiwindup, ANTIWINDUP)
         self.nu = V.positive("nu", nu)
-        G = np.asarray(Gamma, dtype=float) if not isinstance(Gamma, (str, bytes)) else Gamma
-        if np.ndim(G) == 0:
-            G = V.positive("Gamma", Gamma) * np.eye(3)
-        elif np.ndim(G) == 1:
-            G = np.diag(V.real_array("Gamma", Gamma, shape=(3,), low=0.0, low_open=True))
+        gamma_range = " > 0: a real number, a (3,) diagonal array or a (3, 3) positive definite array"
+        if Gamma is None or isinstance(Gamma, (str, bytes, dict)):
+            raise TypeError(f"Gamma must be{gamma_range}; got {type(Gamma).__name__}")
+        G = V.real_array("Gamma", Gamma, ndim=(0, 1, 2), allowed=gamma_range)
+        if G.ndim == 0:
+            G = V.positive("Gamma", float(G)) * np.eye(3)
+        elif G.ndim == 1:
+            G = np.diag(V.real_array("Gamma", G, shape=(3,), low=0.0, low_open=True))
         G = V.real_array("Gamma", G, shape=(3, 3))
         if not np.allclose(G, G.T) or np.min(np.linalg.eigvalsh(G)) <= 0:
             raise ValueError("Gamma must be a symmetric positive definite 3x3 matrix, a length-3 diagonal > 0, or a float > 0")
@@ -396,6 +428,8 @@ class MRAC(LQR):
         self.e0 = V.nonnegative("e0", e0)
         self.delta = V.real_scalar("delta", delta, low=0.0, high=1.0, high_open=True)
         self.b = self.model.b if b is None else V.positive("b", b, "1/kg")
+        if not isinstance(hedge, (bool, np.bool_)):
+            raise TypeError(f"hedge must be a bool (True or False); got {hedge!r}")
         self.hedge = bool(hedge)
         self.design = d = mrac_design(self.b, self.Q, self.R, self.nu)
         self.K = d.K
@@ -501,7 +535,7 @@ class MRAC(LQR):
             g = g * dead_zone(_sqrt_any(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]), self.e0, self.delta)
         # Theta_hat' = Proj(Theta_hat, Gamma Phi g)      (10), Euler, then clip to the bounds
         Ts, eps = self.Ts, self.eps
-        new = [sat(t + Ts * proj(t, (a * f0 + b * f1 + c * f2) * g, tm, eps), tm)
+        new = [sat(t + Ts * _proj(t, (a * f0 + b * f1 + c * f2) * g, tm, eps), tm)
                for t, (a, b, c), tm in zip(th, self._Gam, self._tm)]
         self._th = new
         self._antiwindup(T_unsat, T)

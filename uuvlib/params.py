@@ -27,6 +27,8 @@ def _as_field(name, value, positive):
     if np.ndim(value) == 0:
         return V.real_scalar(name, value, low=low, low_open=positive, unit=_UNITS[name])
     arr = V.real_array(name, value, low=low, low_open=positive, unit=_UNITS[name], ndim=1)
+    if arr.shape[0] == 0:
+        raise ValueError(f"{name} must be a float or have shape (n,) with n >= 1; got an empty array")
     arr = arr.copy()
     arr.setflags(write=False)
     return arr

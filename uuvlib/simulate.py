@@ -155,8 +155,8 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
         if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < 1:
             raise ValueError(f"{name} must be an integer >= 1; got {val!r}")
     n = plant.n
-    if isinstance(x0, (str, bytes)) or np.ndim(x0) == 0 or len(x0) != 2:
-        raise ValueError(f"x0 must be a pair (p0, v0); got {x0!r}")
+    if not isinstance(x0, (tuple, list, np.ndarray)) or len(x0) != 2:
+        raise ValueError(f"x0 must be a pair (p0, v0) of floats or (n,) arrays; got {x0!r}")
     p0 = V.real_array("x0[0] (p0)", x0[0], unit="m")
     v0 = V.real_array("x0[1] (v0)", x0[1], unit="m/s")
     for name, a in (("x0[0] (p0)", p0), ("x0[1] (v0)", v0)):

@@ -12,6 +12,7 @@ impossible gain) shows a message in the readout instead of raising.
 
 from __future__ import annotations
 
+import html
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,7 +73,7 @@ SPECS = {
             Slider("R", "R [1/N²]", -4.0, 0.0, 0.1, np.log10(0.02), log=True),
             Slider("nu", "ν", -4.0, 0.0, 0.1, -3.0, log=True),
             Slider("gamma_scale", "Γ / Γ_default", -4.0, 1.0, 0.1, 0.0, log=True),
-            Slider("theta_max_u", "Θ̄_u", 0.1, 5.0, 0.1, 2.0),
+            Slider("theta_max_u", "Θ̄_u", 0.05, 2.0, 0.05, 0.6),
             Slider("theta_max_1", "Θ̄_1 (v|v|)", 1.0, 100.0, 1.0, 60.0),
             Slider("theta_max_2", "Θ̄_2 (v|v|³)", 1.0, 100.0, 1.0, 40.0),
             Slider("e0", "dead zone e₀", 0.0, 0.01, 0.0005, 0.0)), _mrac_kwargs),
@@ -198,7 +199,7 @@ class StepExplorer:
             res = self.run()
         except (ValueError, TypeError, SimulationDiverged) as exc:
             self.result, self.error = None, str(exc)
-            self.readout.value = f"<span style='color:#b00'>⚠ {exc}</span>"
+            self.readout.value = f"<span style='color:#b00'>⚠ {html.escape(str(exc))}</span>"
             return
         self.result, self.error = res, None
         self.figure.update(res)
