@@ -167,7 +167,7 @@ def test_no_slider_combination_escapes(C, tried, monkeypatch):
         else:
             assert_good_result(pure, label)
         # the widget path: sliders set, one refresh
-        n_before, d_before = ex.n_updates, len(draws)
+        n_before, d_before = ex.n_updates, len(draws) + ex.figure.n_blits
         with quiet():
             set_sliders(ex, vals)
         assert ex.n_updates == n_before + 1, label
@@ -177,7 +177,7 @@ def test_no_slider_combination_escapes(C, tried, monkeypatch):
             assert_good_result(res, label)
             np.testing.assert_array_equal(res.p, pure.p)          # the same pure function
             np.testing.assert_array_equal(ex.figure.lines["p"][0].get_ydata(), res.p)
-            assert len(draws) == d_before + 1, label
+            assert len(draws) + ex.figure.n_blits == d_before + 1, label   # one full draw or one blit
             assert "rise" in ex.readout.value and "⚠" not in ex.readout.value, (label, ex.readout.value)
         else:
             assert pure is None, (label, ex.error)
@@ -193,7 +193,6 @@ def test_no_slider_combination_escapes(C, tried, monkeypatch):
     assert ex.error is None and "rise" in ex.readout.value
     tried[C] = len(combos)
     assert len(combos) == EXPECTED[C]      # the combinations the module docstring lists
-    assert len(combos) == EXPECTED[C]
     assert rasters == 2 * len(PLANTS) * (len(MRAC_GROUPS) if C is uv.MRAC else 1)
     # a diverged run is an acceptable outcome (reported in the readout); a parameter error
     # is not: every slider position is a legal value, so the slider range would be wrong

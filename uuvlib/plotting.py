@@ -81,6 +81,9 @@ class StepFigure:
             self.lines[name] = []
             self.guides[name] = []
         self.axes[self.panels[-1]].set_xlabel("t [s]")
+        self._background = None
+        self._draw_cid = None
+        self.n_blits = 0
         if title:
             fig.suptitle(title, fontsize=10)
         self.result = None
@@ -106,6 +109,7 @@ class StepFigure:
             raise ValueError("StepFigure.update shows one vehicle; for a batch use plot_envelope")
         t = result.t
         ctrl = result.controller
+        limits_changed = False
         for name in self.panels:
             y = np.asarray(_signal(result, name))
             if name == "x_ref":
@@ -138,15 +142,72 @@ class StepFigure:
                     self._guide(name, 2 * i, b, t, style=":", color=color)
                     self._guide(name, 2 * i + 1, -b, t, style=":", color=color)
             ax = self.axes[name]
-            ax.relim()
-            ax.autoscale_view()
             if len(ys) > 1 and ax.get_legend() is None:
                 ax.legend(fontsize=7, loc="upper right")
-        self.axes[self.panels[0]].set_xlim(t[0], t[-1])
+            limits_changed |= self._sticky_ylim(ax, self.lines[name] + self.guides[name])
+        ax0 = self.axes[self.panels[0]]
+        if tuple(ax0.get_xlim()) != (t[0], t[-1]):
+            ax0.set_xlim(t[0], t[-1])
+            limits_changed = True
         self.result = result
         if draw:
-            self.fig.canvas.draw_idle()
+            self.redraw(full=limits_changed)
         return self
+
+    # -- drawing: a full draw when the axes change, else blit the lines onto the saved background
+    def _sticky_ylim(self, ax, artists):
+        """Keep the y-limits while the data fit and fill at least 40 % of them; else rescale (5 % margin)."""
+        lo, hi = np.inf, -np.inf
+        for a in artists:
+            y = np.asarray(a.get_ydata(), dtype=float)
+            y = y[np.isfinite(y)]
+            if y.size:
+                lo, hi = min(lo, y.min()), max(hi, y.max())
+        if not np.isfinite(lo):
+            return False
+        span = hi - lo
+        if span < 1e-12:
+            span = max(abs(hi), 1.0) * 0.1
+            lo, hi = lo - span / 2, hi + span / 2
+        cur_lo, cur_hi = ax.get_ylim()
+        if cur_lo <= lo and hi <= cur_hi and span >= 0.4 * (cur_hi - cur_lo):
+            return False
+        ax.set_ylim(lo - 0.05 * span, hi + 0.05 * span)
+        return True
+
+    def _animated(self):
+        return [a for name in self.panels for a in self.lines[name] + self.guides[name]]
+
+    def _on_draw(self, event):
+        # a full draw (ours, a resize, the browser asking) paints everything but the lines:
+        # keep that as the background, then paint the lines on top
+        canvas = self.fig.canvas
+        self._background = canvas.copy_from_bbox(self.fig.bbox)
+        for a in self._animated():
+            self.fig.draw_artist(a)
+
+    def redraw(self, full=False):
+        """Show the current line data: blit when only the lines changed, else a full (idle) draw."""
+        canvas = self.fig.canvas
+        if not hasattr(canvas, "copy_from_bbox"):
+            canvas.draw_idle()
+            return
+        if self._draw_cid is None:
+            for a in self._animated():
+                a.set_animated(True)
+            self._draw_cid = canvas.mpl_connect("draw_event", self._on_draw)
+            full = True
+        for a in self._animated():          # lines created since the last call
+            a.set_animated(True)
+        if full or self._background is None:
+            self._background = None
+            canvas.draw_idle()
+            return
+        canvas.restore_region(self._background)
+        for a in self._animated():
+            self.fig.draw_artist(a)
+        canvas.blit(self.fig.bbox)
+        self.n_blits += 1
 
 
 def plot_step(result, panels=("p", "v", "thrust"), **kwargs) -> StepFigure:
