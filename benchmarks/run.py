@@ -54,7 +54,10 @@ that warm-up.
    panels) the first gain slider is set to 20 distinct values near its default
    (``default * (1 +- 0.01 j)``); each change runs the widget's own observer
    (``refresh``: build controller and plant, ``simulate``, ``set_data``,
-   metrics readout) and is followed by a forced ``fig.canvas.draw()``.  The
+   metrics readout; ``StepFigure`` blits the lines when the axes need not change)
+   and, when the update asked for a full draw (``draw_idle``, which ipympl turns
+   into one draw requested by the browser), by ``fig.canvas.draw()``; then the
+   canvas is PNG-encoded, the upper bound of what ipympl sends per frame.  The
    widget falls back to an ``Output`` area on a non-ipympl canvas; its
    ``display`` call (a ``print`` outside a kernel) is silenced.  Median over
    the 20 changes; target <= 30 ms.  The break-down (simulate, set_data, rest
@@ -268,9 +271,11 @@ def fig_widgets(table, state, n_changes=20, n_full=10):
             ex = uv.widgets.StepExplorer(C)
         canvas = ex.figure.fig.canvas
         canvas.draw()
-        # Agg's draw_idle draws at once; ipympl's only schedules the one draw that the
-        # forced canvas.draw() below stands for.  Make it a no-op so each change draws once.
-        canvas.draw_idle = lambda *args, **kwargs: None
+        # Agg's draw_idle draws at once; ipympl's only asks the browser, which requests the
+        # one full draw done below.  StepFigure blits instead when only the lines changed.
+        pending = []
+        canvas.draw_idle = lambda *args, **kwargs: pending.append(1)
+        from PIL import Image
         spec = ex.gain_specs[0]
         slider = ex.sliders[spec.name]
         default = float(slider.value)
@@ -284,9 +289,13 @@ def fig_widgets(table, state, n_changes=20, n_full=10):
             gc.collect()
             with contextlib.redirect_stdout(sink):
                 t0 = time.perf_counter()
-                slider.value = val             # observer -> ex.refresh()
+                slider.value = val             # observer -> ex.refresh() (blits, or asks for a draw)
                 t1 = time.perf_counter()
-                canvas.draw()
+                if pending:                    # the full draw the browser would request
+                    canvas.draw()
+                    pending.clear()
+                # what ipympl then sends: a PNG of the canvas (a full frame: the upper bound of its diff frame)
+                Image.fromarray(np.asarray(canvas.buffer_rgba())).save(io.BytesIO(), format="png")
                 t2 = time.perf_counter()
             errors += ex.error is not None
             total.append(t2 - t0)
@@ -318,7 +327,7 @@ def fig_widgets(table, state, n_changes=20, n_full=10):
         table.add(3, f"{C.__name__} slider {spec.name}", "median <= 30 ms",
                   f"{ms(med)}; full re-render {ms(med_full)}", f"{med_full / med:.1f}x",
                   f"sim {ms(med_run)} set_data {ms(med_upd)} "
-                  f"metrics+readout {ms(rest)} draw {ms(statistics.median(draw))}"
+                  f"metrics+readout {ms(rest)} draw+png {ms(statistics.median(draw))}; blits {ex.figure.n_blits}/{n_changes}"
                   + (f"; {errors} errors" if errors else ""),
                   med <= 0.030)
         log(f"  fig 3 {C.__name__}: {ms(med)} (full {ms(med_full)})")
