@@ -224,8 +224,10 @@ class Backstepping(Controller):
     Notes
     -----
     Defaults k1 = 1, k2 = 2: a 1 m step asks for ``m/alpha (1 + k_2 k_1) = 37.5 N``
-    at t = 0, inside ``T_max``; the linear error dynamics have poles -1 and -2
-    shifted by the unit coupling, settling in about 5 s.
+    at t = 0, inside ``T_max``; with the exact model the error dynamics in
+    ``(e, v - zeta)`` have the characteristic polynomial
+    ``s^2 + (k1 + k2) s + k1 k2 + 1 = s^2 + 3 s + 3`` (poles -1.5 +- 0.87j) and a
+    1 m step settles (2 %) in about 2.5 s.
     """
 
     name = "Backstepping"
@@ -288,7 +290,7 @@ class FeedbackLinearization(Controller):
     Notes
     -----
     Defaults: omega_n = 1 rad/s, damping 0.9 (k1 = 1, k2 = 1.8): a 1 m step asks
-    for ``m/alpha k_1 = 12.5 N``; settling (2 %) in about 4.4 s.
+    for ``m/alpha k_1 = 12.5 N``; settling (2 %) in about 4.7 s.
     Use :meth:`from_natural_frequency` to set ``omega_n`` and the damping ratio.
     """
 
