@@ -22,3 +22,12 @@ def corners_current():
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    """Widgets and plots open pyplot figures; close them after every test."""
+    yield
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
