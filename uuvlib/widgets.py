@@ -107,7 +107,7 @@ def make_slider(spec: Slider, continuous_update=True):
     import ipywidgets as W
 
     common = dict(description=spec.label, continuous_update=continuous_update,
-                  style={"description_width": "9em"}, layout=W.Layout(width="24em"))
+                  style={"description_width": "11em"}, layout=W.Layout(width="26em"))
     if spec.log:
         return W.FloatLogSlider(value=10 ** spec.default, base=10, min=spec.min, max=spec.max, step=spec.step,
                                 readout_format=".3g", **common)
