@@ -23,7 +23,7 @@ def _right(name):
     return want
 
 
-WRONG = {"number": 123.456, "vector": (9.0, 9.0, 9.0), "set": ["PID"], "symbolic": sp.Symbol("x")}
+WRONG = {"number": 123.456, "vector": (9.0, 9.0, 9.0), "set": ["PID"], "symbolic": sp.Symbol("x"), "name": "PID"}
 
 
 @pytest.mark.parametrize("name", sorted(uv.exercises.EXERCISES))
@@ -44,6 +44,8 @@ def test_some_expected_answers_are_what_the_notes_derive():
     assert uv.exercises.check("model-hold-thrust", -8.984375).correct
     assert uv.exercises.check("mrac-proj-edge", 2 / np.sqrt(1.1)).correct
     assert not uv.exercises.check("mrac-proj-edge", 2 / np.sqrt(1.01)).correct      # the printed threshold (E10)
+    assert uv.exercises.check("lqr-bryson-R", 4e-4).correct and not uv.exercises.check("lqr-bryson-R", 0.02).correct
+    assert uv.exercises.check("compare-largest-offset", uv.FeedbackLinearization).correct   # a class works too
 
 
 def test_headless_report_writes_png_and_tables(tmp_path):

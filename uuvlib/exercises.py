@@ -42,7 +42,7 @@ class Feedback:
 class Exercise:
     name: str
     question: str
-    kind: str          # "number", "vector", "symbolic", "set"
+    kind: str          # "number", "vector", "symbolic", "set", "name"
     expected: object   # a value, or a callable returning it
     hint: str
     rtol: float = 1e-3
@@ -76,6 +76,11 @@ def _theta_star():
     from .lqr import MRAC
     truth = VehicleParams(m=12.0, mu1=30.0, alpha=0.64)
     return MRAC(_nom()).ideal_theta(truth)
+
+
+def _offset(name):
+    from . import controllers
+    return abs(float(getattr(controllers, name)(_nom()).steady_state_error(VehicleParams(v_c=0.5))))
 
 
 def _symbols():
@@ -120,10 +125,17 @@ EXERCISES = {e.name: e for e in (
              "|s|' <= -(alpha/m) beta0 <= -(alpha_min/m_max) beta0 outside the layer."),
     Exercise("lqr-k1", "The first LQR gain K_1 for Q = diag(8, 0, 200), R = 0.02 (any b > 0).",
              "number", 20.0, "For this chain of integrators K_1 = sqrt(Q_11 / R); check with uv.lqr_gain."),
+    Exercise("lqr-bryson-R", "Bryson's rule: the input weight R (1/N^2) for a thrust limit of 50 N.",
+             "number", 1.0 / 50.0 ** 2, "Bryson: R = 1/u_max^2, not 1/u_max (compare the notes, E8)."),
     Exercise("mrac-ideal-theta", "Theta* for the true vehicle m = 12, mu1 = 30, mu2 = 15, alpha = 0.64 (nominal belief).",
              "vector", _theta_star, "Lambda = (alpha/m)/b; Theta* = (1 - 1/Lambda, -mu1/alpha, -mu2/alpha)."),
     Exercise("mrac-proj-edge", "|Theta| at which the projection starts to act, for Theta_max = 2, eps = 0.1.",
              "number", 2.0 / np.sqrt(1.1), "Solve f(Theta) = 0; compare with the printed threshold."),
+    Exercise("compare-largest-offset",
+             "Belief nominal, v_c = 0; truth nominal with a 0.5 m/s current; default gains. Which of Backstepping, "
+             "FeedbackLinearization, SlidingMode keeps the largest steady-state error? (a class name)",
+             "name", lambda: max(("Backstepping", "FeedbackLinearization", "SlidingMode"), key=_offset),
+             "Each chapter's steady_state_error(truth) predicts it; compare the three."),
     Exercise("compare-integral", "Which controllers reach zero steady-state error under current and parameter error? (a set of names)",
              "set", {"PID", "LQR", "MRAC"}, "Which laws contain an integrator of e?"),
 )}
@@ -155,7 +167,12 @@ def _compare(ex: Exercise, answer) -> bool:
         w = np.asarray(want, dtype=float)
         return a.shape == w.shape and bool(np.allclose(a, w, rtol=ex.rtol, atol=1e-9))
     if ex.kind == "set":
+        if isinstance(answer, str):
+            raise TypeError("give a set or list of names, e.g. {'PID', 'LQR'}")
         return {str(x).strip() for x in answer} == set(want)
+    if ex.kind == "name":
+        name = getattr(answer, "__name__", answer)
+        return str(name).strip().replace(" ", "").lower() == str(want).replace(" ", "").lower()
     if ex.kind == "symbolic":
         import sympy as sp
         by_name = {str(s): s for s in _symbols()}
