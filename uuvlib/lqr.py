@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate as V
-from .controllers import ANTIWINDUP, Controller, sat
+from .controllers import ANTIWINDUP, Controller, _abs, sat
 
 #: State matrix of the integrator-augmented model, section 9.1.1.
 A_AUG = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
@@ -474,11 +474,10 @@ class MRAC(LQR):
         ``e`` and ``theta_hat`` have a last axis of length 3 (e.g. the recorded signals).
         """
         e = np.asarray(e, dtype=float)
-        d = np.asarray(theta_hat, dtype=float) - self.ideal_theta(truth)[..., None, :] \
-            if truth.is_batch else np.asarray(theta_hat, dtype=float) - self.ideal_theta(truth)
-        lam = np.asarray(truth.b / self.b)
-        if truth.is_batch:
-            lam = lam[:, None]
+        star, lam = self.ideal_theta(truth), np.asarray(truth.b / self.b)
+        if truth.is_batch:      # recorded signals are (n, k, 3): one Theta* and Lambda per vehicle
+            star, lam = star[:, None, :], lam[:, None]
+        d = np.asarray(theta_hat, dtype=float) - star
         Pinv = np.linalg.inv(self.design.P_nu)
         Ginv = np.linalg.inv(self.Gamma)
         return (np.einsum("...i,ij,...j->...", e, Pinv, e)
@@ -518,7 +517,7 @@ class MRAC(LQR):
         k1, k2, k3 = self._k
         # u_lqr = -K x
         u_lqr = -(k1 * xI + k2 * p + k3 * v)
-        av = _abs_any(v)
+        av = _abs(v)
         # Phi = (u_lqr, v|v|, v|v|^3)
         f0, f1, f2 = u_lqr, v * av, v * av * av * av
         th = self._th
@@ -551,10 +550,6 @@ class MRAC(LQR):
 
 def _rows(M):
     return tuple(tuple(float(x) for x in row) for row in np.asarray(M))
-
-
-def _abs_any(x):
-    return abs(x) if isinstance(x, float) else np.abs(x)
 
 
 def _sqrt_any(x):

@@ -193,11 +193,9 @@ class StepFigure:
             canvas.draw_idle()
             return
         if self._draw_cid is None:
-            for a in self._animated():
-                a.set_animated(True)
             self._draw_cid = canvas.mpl_connect("draw_event", self._on_draw)
             full = True
-        for a in self._animated():          # lines created since the last call
+        for a in self._animated():          # including lines created since the last call
             a.set_animated(True)
         if full or self._background is None:
             self._background = None

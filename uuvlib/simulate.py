@@ -216,13 +216,13 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
                         for name, val in sig.items():
                             comps = (len(val),) if isinstance(val, (list, tuple)) else ()
                             rec[name] = np.empty(shape + comps)
+                        vector = {name: arr.ndim > len(shape) for name, arr in rec.items()}
                     for name, arr in rec.items():
-                        val = sig[name]
-                        if isinstance(val, (list, tuple)):
-                            for i, comp in enumerate(val):
+                        if vector[name]:
+                            for i, comp in enumerate(sig[name]):
                                 arr[j, ..., i] = comp
                         else:
-                            arr[j] = val
+                            arr[j] = sig[name]
                     j += 1
                 if k == N:
                     break
