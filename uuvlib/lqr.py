@@ -442,13 +442,15 @@ class MRAC(LQR):
         # z_k = Phi z_{k-1} + (G1 - G2) w_{k-1} + G2 w_k + G1_dT dT_{k-1}, as Python floats:
         # the update below is written component by component so that one code path is fast
         # for a single vehicle (floats) and vectorized for a batch ((n,) arrays)
-        self._Phi = _rows(Phi_d)
-        self._Gw0 = _rows((G1 - G2)[:, :4])
-        self._Gw1 = _rows(G2[:, :4])
-        self._GdT = tuple(float(g) for g in G1[:, 4])
-        self._w = tuple(float(x) for x in self._PinvB)
-        self._Gam = _rows(self.Gamma)
-        self._tm = tuple(float(t) for t in self.theta_max)
+        self._Phi_flat = _flat(Phi_d)
+        self._Gw0_flat = _flat((G1 - G2)[:, :4])
+        self._Gw1_flat = _flat(G2[:, :4])
+        self._GdT = _flat(G1[:, 4])
+        self._w = _flat(self._PinvB)
+        self._Gam_flat = _flat(self.Gamma)
+        self._tm = _flat(self.theta_max)
+        # the projection's f_i = c_i Theta_i^2 - 1/eps with c_i = (1 + eps)/(eps Theta_max_i^2)
+        self._proj_c = _flat((1.0 + self.eps) / (self.eps * self.theta_max ** 2))
         self.reset()
 
     def reset(self):
@@ -502,54 +504,81 @@ class MRAC(LQR):
         p, v = x
         self._integrate(p - r)
         xI = self.integrator
-        # x = (x_I, p, v), w = (y_c, x_I, p, v)
+        # x = (x_I, p, v), w = (y_c, x_I, p, v); written out component by component (no loops, no
+        # temporaries): the same lines run on floats (a slider) and on (n,) arrays (a batch)
         if self._xr is None:
             # first sample after reset: x_ref = x, Theta_hat = 0 (unless set before)
-            xr = [xI + 0.0 * p, p + 0.0 * xI, v + 0.0 * xI]
+            xr0, xr1, xr2 = xI + 0.0 * p, p + 0.0 * xI, v + 0.0 * xI
             if self._th is None:
                 zero = 0.0 * p
                 self._th = [zero, zero, zero]
         else:
             # x_ref' = A_ref x_ref + B_ref y_c + L_nu (x - x_ref) [+ B dT], exact over one sample:
             # x_ref_k = carry + G2 w_k, where carry was computed from sample k-1
-            xr = [c + g0 * r + g1 * xI + g2 * p + g3 * v for c, (g0, g1, g2, g3) in zip(self._carry, self._Gw1)]
-        self._xr = xr
+            c0, c1, c2 = self._carry
+            a00, a01, a02, a03, a10, a11, a12, a13, a20, a21, a22, a23 = self._Gw1_flat
+            xr0 = c0 + a00 * r + a01 * xI + a02 * p + a03 * v
+            xr1 = c1 + a10 * r + a11 * xI + a12 * p + a13 * v
+            xr2 = c2 + a20 * r + a21 * xI + a22 * p + a23 * v
         k1, k2, k3 = self._k
         # u_lqr = -K x
         u_lqr = -(k1 * xI + k2 * p + k3 * v)
         av = _abs(v)
         # Phi = (u_lqr, v|v|, v|v|^3)
-        f0, f1, f2 = u_lqr, v * av, v * av * av * av
-        th = self._th
+        f1 = v * av
+        f2 = f1 * av * av
+        th0, th1, th2 = self._th
         # u_ad = -Theta_hat^T Phi
-        u_ad = -(th[0] * f0 + th[1] * f1 + th[2] * f2)
+        u_ad = -(th0 * u_lqr + th1 * f1 + th2 * f2)
         T_unsat = u_lqr + u_ad
         T = sat(T_unsat, self.model.T_max)
         # e = x - x_ref
-        e = [xI - xr[0], p - xr[1], v - xr[2]]
+        e0, e1, e2 = xI - xr0, p - xr1, v - xr2
         w0, w1, w2 = self._w
         # g = mu(||e||) e^T P_nu^-1 B
-        g = w0 * e[0] + w1 * e[1] + w2 * e[2]
+        g = w0 * e0 + w1 * e1 + w2 * e2
         if self.e0 > 0.0:
-            g = g * dead_zone(_sqrt_any(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]), self.e0, self.delta)
-        # Theta_hat' = Proj(Theta_hat, Gamma Phi g)      (10), Euler, then clip to the bounds
-        Ts, eps = self.Ts, self.eps
-        new = [sat(t + Ts * _proj(t, (a * f0 + b * f1 + c * f2) * g, tm, eps), tm)
-               for t, (a, b, c), tm in zip(th, self._Gam, self._tm)]
+            g = g * dead_zone(_sqrt_any(e0 * e0 + e1 * e1 + e2 * e2), self.e0, self.delta)
+        # y = Gamma Phi g
+        G00, G01, G02, G10, G11, G12, G20, G21, G22 = self._Gam_flat
+        y0 = (G00 * u_lqr + G01 * f1 + G02 * f2) * g
+        y1 = (G10 * u_lqr + G11 * f1 + G12 * f2) * g
+        y2 = (G20 * u_lqr + G21 * f1 + G22 * f2) * g
+        # Proj (11)-(12), "derived": f_i = ((1 + eps) Theta_i^2 - Theta_max_i^2)/(eps Theta_max_i^2)
+        # = c_i Theta_i^2 - 1/eps;  Proj_i = y_i - f_i y_i [f_i > 0 and y_i Theta_i > 0]
+        # (the bracket is a bool, so this is arithmetic for floats and arrays alike; see _proj)
+        (c0, c1, c2), d = self._proj_c, 1.0 / self.eps
+        q0 = c0 * th0 * th0 - d
+        q1 = c1 * th1 * th1 - d
+        q2 = c2 * th2 * th2 - d
+        y0 = y0 - q0 * y0 * ((q0 > 0.0) & (y0 * th0 > 0.0))
+        y1 = y1 - q1 * y1 * ((q1 > 0.0) & (y1 * th1 > 0.0))
+        y2 = y2 - q2 * y2 * ((q2 > 0.0) & (y2 * th2 > 0.0))
+        # Theta_hat' = Proj(Theta_hat, Gamma Phi g)      (10), forward Euler, then clip to the bounds
+        Ts = self.Ts
+        tm0, tm1, tm2 = self._tm
+        new = [sat(th0 + Ts * y0, tm0), sat(th1 + Ts * y1, tm1), sat(th2 + Ts * y2, tm2)]
         self._th = new
         self._antiwindup(T_unsat, T)
         # inputs held over the next sample: hedging tells the reference model about saturation
         dT = (T - T_unsat) if self.hedge else 0.0
         xI = self.integrator
-        x0, x1, x2 = xr
-        self._carry = [a * x0 + b * x1 + c * x2 + g0 * r + g1 * xI + g2 * p + g3 * v + gd * dT
-                       for (a, b, c), (g0, g1, g2, g3), gd in zip(self._Phi, self._Gw0, self._GdT)]
-        self.signals = {"integrator": xI, "x_ref": xr, "theta_hat": new, "u_ad": u_ad, "e": e}
+        # carry = Phi x_ref_k + (G1 - G2) w_k + G1_dT dT_k, used at sample k+1
+        P00, P01, P02, P10, P11, P12, P20, P21, P22 = self._Phi_flat
+        b00, b01, b02, b03, b10, b11, b12, b13, b20, b21, b22, b23 = self._Gw0_flat
+        d0, d1, d2 = self._GdT
+        self._carry = (P00 * xr0 + P01 * xr1 + P02 * xr2 + b00 * r + b01 * xI + b02 * p + b03 * v + d0 * dT,
+                       P10 * xr0 + P11 * xr1 + P12 * xr2 + b10 * r + b11 * xI + b12 * p + b13 * v + d1 * dT,
+                       P20 * xr0 + P21 * xr1 + P22 * xr2 + b20 * r + b21 * xI + b22 * p + b23 * v + d2 * dT)
+        xr = [xr0, xr1, xr2]
+        self._xr = xr
+        self.signals = {"integrator": xI, "x_ref": xr, "theta_hat": new, "u_ad": u_ad, "e": [e0, e1, e2]}
         return T
 
 
-def _rows(M):
-    return tuple(tuple(float(x) for x in row) for row in np.asarray(M))
+def _flat(M):
+    """The entries of ``M`` as a flat tuple of Python floats (row by row)."""
+    return tuple(float(x) for x in np.asarray(M, dtype=float).ravel())
 
 
 def _sqrt_any(x):

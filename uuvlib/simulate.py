@@ -187,12 +187,20 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
     h2, h6 = h / 2.0, h / 6.0
     absf = math.fabs if n is None else np.abs
 
-    P = np.empty(shape)
-    Vv = np.empty(shape)
-    Th = np.empty(shape)
+    scalar = n is None
+    if scalar:
+        # a single vehicle logs Python floats and the signals dicts, stacked once at the end:
+        # appending costs a fraction of an element assignment into a numpy array
+        P, Vv, Th, S = [], [], [], []
+        logs = (P.append, Vv.append, Th.append, S.append)
+    else:
+        P = np.empty(shape)
+        Vv = np.empty(shape)
+        Th = np.empty(shape)
     rec = {}
     # Python floats for a single vehicle: float arithmetic is several times faster than numpy scalars
-    r_seq = r_all.tolist() if n is None else r_all
+    r_seq = r_all.tolist() if scalar else r_all
+    update = controller.update
     controller.reset()
     j = 0
     k = 0
@@ -200,30 +208,35 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
     try:
         with np.errstate(over="ignore", invalid="ignore"):
             for k in range(N + 1):
-                T = controller.update((p, v), r_seq[k])
+                T = update((p, v), r_seq[k])
                 # the plant saturates thrust at its own T_max
-                if n is None:
+                if scalar:
                     T = Tmax if T > Tmax else (-Tmax if T < -Tmax else float(T))
+                    if k % record_every == 0:
+                        logs[0](p)
+                        logs[1](v)
+                        logs[2](T)
+                        logs[3](controller.signals)
                 else:
                     T = np.minimum(np.maximum(T, -Tmax), Tmax)
-                if k % record_every == 0:
-                    P[j] = p
-                    Vv[j] = v
-                    Th[j] = T
-                    sig = controller.signals
-                    if not rec:
-                        # a list or tuple signal holds the components of a vector (last axis)
-                        for name, val in sig.items():
-                            comps = (len(val),) if isinstance(val, (list, tuple)) else ()
-                            rec[name] = np.empty(shape + comps)
-                        vector = {name: arr.ndim > len(shape) for name, arr in rec.items()}
-                    for name, arr in rec.items():
-                        if vector[name]:
-                            for i, comp in enumerate(sig[name]):
-                                arr[j, ..., i] = comp
-                        else:
-                            arr[j] = sig[name]
-                    j += 1
+                    if k % record_every == 0:
+                        P[j] = p
+                        Vv[j] = v
+                        Th[j] = T
+                        sig = controller.signals
+                        if not rec:
+                            # a list or tuple signal holds the components of a vector (last axis)
+                            for name, val in sig.items():
+                                comps = (len(val),) if isinstance(val, (list, tuple)) else ()
+                                rec[name] = np.empty(shape + comps)
+                            vector = {name: arr.ndim > len(shape) for name, arr in rec.items()}
+                        for name, arr in rec.items():
+                            if vector[name]:
+                                for i, comp in enumerate(sig[name]):
+                                    arr[j, :, i] = comp
+                            else:
+                                arr[j] = sig[name]
+                        j += 1
                 if k == N:
                     break
                 bT = alpha_m * T
@@ -243,7 +256,7 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
                     # p' = v + v_c, integrated with the same stages
                     p = p + h6 * (v + 2.0 * v2 + 2.0 * v3 + v4) + h * vc
                     v = v + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-                if n is None:
+                if scalar:
                     ok = math.isfinite(v) and math.isfinite(p) and abs(v) < 1e6
                 elif k % 16 == 15 or k == N - 1:
                     # NaN and inf persist, so checking every 16th sample loses nothing but the exact time
@@ -257,7 +270,11 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
     except (OverflowError, FloatingPointError, ZeroDivisionError) as exc:
         raise SimulationDiverged(f"the simulation diverged at t = {k * Ts:.3g} s with {controller!r} ({exc}); "
                                  "lower the gains or raise Ts/substeps") from None
-    if n is not None:
+    if scalar:
+        # each signals dict is a new one per update, its values floats or lists of floats
+        rec = {name: np.array([sig[name] for sig in S], dtype=float) for name in (S[0] if S else ())}
+        P, Vv, Th = np.array(P), np.array(Vv), np.array(Th)
+    else:
         # (K, n, ...) -> (n, K, ...) as views: no copy, no second peak of memory
         P, Vv, Th = P.T, Vv.T, Th.T
         rec = {name: np.swapaxes(a, 0, 1) for name, a in rec.items()}
