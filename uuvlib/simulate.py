@@ -189,10 +189,12 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
 
     scalar = n is None
     if scalar:
-        # a single vehicle logs Python floats and the signals dicts, stacked once at the end:
-        # appending costs a fraction of an element assignment into a numpy array
-        P, Vv, Th, S = [], [], [], []
-        logs = (P.append, Vv.append, Th.append, S.append)
+        # a single vehicle logs Python floats into lists, stacked once at the end: appending costs a
+        # fraction of an element assignment into a numpy array, and floats (unlike the signals dicts,
+        # if those were kept) give the garbage collector nothing to traverse
+        P, Vv, Th = [], [], []
+        logs = (P.append, Vv.append, Th.append)
+        sig_logs = None     # [(name, list, components or 0)], made at the first sample
     else:
         P = np.empty(shape)
         Vv = np.empty(shape)
@@ -216,7 +218,16 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
                         logs[0](p)
                         logs[1](v)
                         logs[2](T)
-                        logs[3](controller.signals)
+                        sig = controller.signals
+                        if sig_logs is None:
+                            # a list or tuple signal holds the components of a vector (last axis)
+                            sig_logs = [(name, [], len(val) if isinstance(val, (list, tuple)) else 0)
+                                        for name, val in sig.items()]
+                        for name, vals, comps in sig_logs:
+                            if comps:
+                                vals.extend(sig[name])
+                            else:
+                                vals.append(sig[name])
                 else:
                     T = np.minimum(np.maximum(T, -Tmax), Tmax)
                     if k % record_every == 0:
@@ -271,8 +282,9 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
         raise SimulationDiverged(f"the simulation diverged at t = {k * Ts:.3g} s with {controller!r} ({exc}); "
                                  "lower the gains or raise Ts/substeps") from None
     if scalar:
-        # each signals dict is a new one per update, its values floats or lists of floats
-        rec = {name: np.array([sig[name] for sig in S], dtype=float) for name in (S[0] if S else ())}
+        # vectors were logged flat: reshape to (K, components)
+        rec = {name: (np.array(vals, dtype=float).reshape(len(P), comps) if comps else np.array(vals, dtype=float))
+               for name, vals, comps in (sig_logs or ())}
         P, Vv, Th = np.array(P), np.array(Vv), np.array(Th)
     else:
         # (K, n, ...) -> (n, K, ...) as views: no copy, no second peak of memory
