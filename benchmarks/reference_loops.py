@@ -20,12 +20,20 @@ Continuous-time versions of the discrete controllers:
   "derived" projection of eq. (12) (which keeps ``|Theta_i| <= Theta_max_i``
   in continuous time, so no clipping is needed), ``e = x - x_ref``.
 
-Two constructions are offered:
+Three constructions are offered:
 
-* :func:`closed_loop` -- one closed-loop ``nlsys`` (the fastest way to use
-  python-control; the benchmark's baseline);
-* :func:`interconnected_loop` -- a plant ``nlsys`` and a controller ``nlsys``
-  joined by ``control.interconnect`` (the idiomatic block-diagram way).
+* :func:`sampled_loop` -- the *same* sampled-data loop as ``uuvlib.simulate``
+  as one discrete-time ``nlsys`` (``dt = Ts``): each step applies the
+  discrete controller of uuvlib (trapezoidal integrators, back-calculation,
+  MRAC's first-order-hold reference model, Euler + clip for ``Theta_hat``) and
+  one classical RK4 step of the plant with the thrust held.  It reproduces
+  uuvlib's samples to rounding error, so it is the like-for-like baseline;
+* :func:`closed_loop` -- one continuous-time closed-loop ``nlsys`` (continuous
+  versions of the controllers, below), integrated by ``solve_ivp``: a
+  *different*, continuous-time loop, and the fastest way to get a closed-loop
+  response out of python-control;
+* :func:`interconnected_loop` -- the continuous plant ``nlsys`` and controller
+  ``nlsys`` joined by ``control.interconnect`` (the idiomatic block-diagram way).
 
 Both take a uuvlib controller instance only to read its believed model and
 gains (and, for MRAC, its design matrices); the laws themselves are written
@@ -41,7 +49,7 @@ import numpy as np
 
 import uuvlib as uv
 
-__all__ = ["closed_loop", "interconnected_loop", "run", "PLANT_STATES"]
+__all__ = ["sampled_loop", "closed_loop", "interconnected_loop", "run", "run_sampled", "PLANT_STATES"]
 
 PLANT_STATES = ("p", "v")
 
@@ -243,3 +251,153 @@ def run(sys, t, reference=1.0, **solve_ivp_kwargs):
     x0 = np.zeros(sys.nstates)
     return ct.input_output_response(sys, t, reference, x0, evaluation_times=t,
                                     solve_ivp_kwargs=solve_ivp_kwargs or None)
+
+
+# ---------------------------------------------------------------------------
+# the sampled-data loop of uuvlib.simulate as a discrete-time nlsys
+# ---------------------------------------------------------------------------
+def _pid_step(c):
+    kp, ki, kd, Tm, Ts = c.kp, c.ki, c.kd, c.model.T_max, c.Ts
+    if c.sigma is not None or c.antiwindup != "back-calculation":
+        raise NotImplementedError("reference PID loop: sigma=None, antiwindup='back-calculation' only")
+
+    def step(xc, r, p, v):
+        I, e_prev = xc[0], xc[1]
+        e = p - r
+        # trapezoidal integral, then back-calculation
+        I = I + Ts / 2.0 * (e + e_prev)
+        Tu = -kp * e - ki * I - kd * v
+        T = _sat(Tu, Tm)
+        if ki > 0:
+            I = I + Ts / ki * (Tu - T)
+        return T, [I, e]
+
+    return ("I", "e_prev"), step
+
+
+def _static_step(make_law):
+    def build(c):
+        _, law = make_law(c)
+        return (), law
+    return build
+
+
+def _lqr_step(c):
+    k1, k2, k3 = (float(k) for k in c.K)
+    Tm, Ts = c.model.T_max, c.Ts
+    if c.antiwindup != "back-calculation":
+        raise NotImplementedError("reference LQR loop: antiwindup='back-calculation' only")
+
+    def step(xc, r, p, v):
+        xI, e_prev = xc[0], xc[1]
+        e = p - r
+        xI = xI + Ts / 2.0 * (e + e_prev)
+        Tu = -(k1 * xI + k2 * p + k3 * v)
+        T = _sat(Tu, Tm)
+        xI = xI + Ts / k1 * (Tu - T)
+        return T, [xI, e]
+
+    return ("x_I", "e_prev"), step
+
+
+def _mrac_step(c):
+    if c.antiwindup != "back-calculation" or c.e0 != 0.0:
+        raise NotImplementedError("reference MRAC loop: antiwindup='back-calculation', e0=0 only")
+    from uuvlib.lqr import _reference_model_steps
+
+    d = c.design
+    K = np.asarray(d.K, dtype=float)
+    PinvB = np.linalg.solve(d.P_nu, d.B).ravel()
+    G, tmax, eps, Tm, Ts, hedge = c.Gamma, c.theta_max, c.eps, c.model.T_max, c.Ts, c.hedge
+    # z_k = Phi z_{k-1} + (G1 - G2) w_{k-1} + G2 w_k + G1_dT dT_{k-1},  w = (y_c, x_I, p, v)
+    Phi, G1, G2 = _reference_model_steps(c.b, tuple(c.Q.ravel().tolist()), c.R, c.nu, Ts)
+    Gw0, Gw1, GdT = (G1 - G2)[:, :4], G2[:, :4], G1[:, 4]
+
+    def step(xc, r, p, v):
+        xI, e_prev, started = xc[0], xc[1], xc[2]
+        xr, th, carry = xc[3:6], xc[6:9], xc[9:12]
+        e_pos = p - r
+        xI = xI + Ts / 2.0 * (e_pos + e_prev)
+        x = np.array([xI, p, v])
+        w = np.array([r, xI, p, v])
+        xr = x if started == 0.0 else carry + Gw1 @ w
+        u_lqr = -K @ x
+        Phi_x = np.array([u_lqr, v * abs(v), v * abs(v) ** 3])
+        Tu = u_lqr - th @ Phi_x
+        T = _sat(Tu, Tm)
+        e = x - xr
+        y = (G @ Phi_x) * (e @ PinvB)
+        # Proj, equations (11)-(12) ("derived"), Euler step, clip
+        f = ((1.0 + eps) * th * th - tmax * tmax) / (eps * tmax * tmax)
+        y = np.where((f > 0.0) & (y * th > 0.0), (1.0 - f) * y, y)
+        th = np.clip(th + Ts * y, -tmax, tmax)
+        xI = xI + Ts / K[0] * (Tu - T)
+        dT = (T - Tu) if hedge else 0.0
+        carry = Phi @ xr + Gw0 @ np.array([r, xI, p, v]) + GdT * dT
+        return T, [xI, e_pos, 1.0, *xr, *th, *carry]
+
+    names = ("x_I", "e_prev", "started") + tuple(f"xr_{i}" for i in range(3)) + tuple(
+        f"th_{i}" for i in range(3)) + tuple(f"carry_{i}" for i in range(3))
+    return names, step
+
+
+_STEPS = {uv.PID: _pid_step, uv.Backstepping: _static_step(_backstepping),
+          uv.FeedbackLinearization: _static_step(_feedback_linearization),
+          uv.SlidingMode: _static_step(_sliding_mode), uv.LQR: _lqr_step, uv.MRAC: _mrac_step}
+
+
+def _rk4_plant(truth, h, substeps):
+    m, mu1, mu2, alpha, vc, Tm = (float(truth.m), float(truth.mu1), float(truth.mu2), float(truth.alpha),
+                                  float(truth.v_c), float(truth.T_max))
+
+    def f(v, T):
+        av = abs(v)
+        return (alpha * T - mu1 * v * av - mu2 * v * av ** 3) / m
+
+    def step(p, v, T):
+        T = _sat(T, Tm)
+        for _ in range(substeps):
+            k1 = f(v, T)
+            v2 = v + h / 2.0 * k1
+            k2 = f(v2, T)
+            v3 = v + h / 2.0 * k2
+            k3 = f(v3, T)
+            v4 = v + h * k3
+            k4 = f(v4, T)
+            p = p + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4) + h * vc
+            v = v + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        return p, v
+
+    return step
+
+
+def sampled_loop(ctrl, truth, substeps=1) -> ct.NonlinearIOSystem:
+    """The sampled-data loop of ``uuvlib.simulate`` as one discrete-time ``nlsys`` (``dt = ctrl.Ts``).
+
+    States ``(p, v, controller memory)``, input ``r``, outputs ``(p, v, T)``;
+    ``substeps`` RK4 steps of the plant per sample (uuvlib's default for the
+    benchmark vehicle is 1).
+    """
+    try:
+        names, law = _STEPS[type(ctrl)](ctrl)
+    except KeyError:
+        raise TypeError(f"no reference loop for {type(ctrl).__name__}") from None
+    plant = _rk4_plant(truth, ctrl.Ts / substeps, substeps)
+    Tm = float(truth.T_max)
+
+    def updfcn(t, x, u, params):
+        T, xc = law(x[2:], u[0], x[0], x[1])
+        p, v = plant(x[0], x[1], T)
+        return [p, v] + list(xc)
+
+    def outfcn(t, x, u, params):
+        T, _ = law(x[2:], u[0], x[0], x[1])
+        return [x[0], x[1], _sat(T, Tm)]
+
+    return ct.nlsys(updfcn, outfcn, states=list(PLANT_STATES) + list(names), inputs=["r"],
+                    outputs=["p", "v", "T"], dt=ctrl.Ts, name=f"sampled_{type(ctrl).__name__}")
+
+
+def run_sampled(sys, t, reference=1.0):
+    """``control.input_output_response`` of a discrete-time :func:`sampled_loop` from rest."""
+    return ct.input_output_response(sys, t, reference, np.zeros(sys.nstates))

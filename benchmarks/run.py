@@ -30,18 +30,28 @@ that warm-up.
    built once outside the timer; ``simulate`` resets it) is timed best-of-14:
    7 runs before and 7 after the python-control runs, so that a change in
    machine load during the figure affects both sides.
-   The baseline is the same closed loop in continuous time
-   (``benchmarks/reference_loops.py``: one closed-loop ``control.nlsys``)
-   integrated by ``control.input_output_response`` with ``t_eval`` at the same
-   2001 points, best-of-3 (fewer once 1.5 s are spent: MRAC with RK45 takes
-   over a second per run) for each of two solvers: the default RK45 and LSODA
-   (which handles MRAC's stiff observer, ``L_nu ~ 1000 I``).  The ratio uses
-   the *faster* of the two, so it is the conservative one.  The same loop built
-   as plant + controller ``nlsys`` joined by ``control.interconnect`` (RK45,
-   one run) is shown for reference.  Sanity column: ``max_t |p_uuvlib - p_ct|``
-   against a tight-tolerance run (LSODA, rtol 1e-8, atol 1e-10), so it measures
-   sampling (zero-order hold at ``Ts``), not solver error.
-   Target: ``t_ct / t_uuvlib >= 20`` for every controller.
+   Two baselines from ``benchmarks/reference_loops.py``, each run by
+   ``control.input_output_response``; the ratio column shows both
+   (``same / continuous``):
+
+   * *same loop*: the sampled-data loop of ``uv.simulate`` as one
+     discrete-time ``control.nlsys`` with ``dt = Ts`` (same controller
+     arithmetic, one RK4 plant step per sample), best-of-3.  Its samples equal
+     uuvlib's to rounding error (sanity column ``max|dp| same``), so this is
+     the like-for-like comparison;
+   * *continuous*: the closed loop in continuous time (one closed-loop
+     ``control.nlsys``) integrated with ``t_eval`` at the same 2001 points,
+     best-of-3 (fewer once 1.5 s are spent: MRAC with RK45 takes over a
+     second per run) for each of two solvers: the default RK45 and LSODA
+     (which handles MRAC's stiff observer, ``L_nu ~ 1000 I``); the faster of
+     the two is used, so it is the conservative one.  Sanity column
+     ``max|dp| continuous``: against a tight-tolerance run (LSODA, rtol 1e-8,
+     atol 1e-10), so it measures sampling (zero-order hold at ``Ts``), not
+     solver error.
+
+   The continuous loop built as plant + controller ``nlsys`` joined by
+   ``control.interconnect`` (RK45, one run) is shown for reference.
+   Target: ``t_ct / t_uuvlib >= 20`` against both baselines, every controller.
 2. **Monte Carlo batch.**  ``uv.simulate(ctrl, VehicleParams.sample(1000, 0.2,
    seed=0, v_c=0.5))``, best-of-3 passes over the six controllers; each pass
    also times the single run (3 runs), interleaved with the batch runs, and
@@ -57,7 +67,13 @@ that warm-up.
    metrics readout; ``StepFigure`` blits the lines when the axes need not change)
    and, when the update asked for a full draw (``draw_idle``, which ipympl turns
    into one draw requested by the browser), by ``fig.canvas.draw()``; then the
-   canvas is PNG-encoded, the upper bound of what ipympl sends per frame.  The
+   frame that ipympl sends is PNG-encoded as matplotlib's WebAgg core makes it
+   (a "diff" frame: changed pixels, the rest zeroed; ``_Frames`` below).  The
+   target figure is the issue's round trip: slider change to redrawn canvas
+   (simulate, ``set_data``, metrics, canvas draw or blit); the same with the
+   frame encoding (which ipympl does in the kernel, in ``blit``/``draw``) is
+   printed next to it, and a full-frame PNG of the same canvas (the upper
+   bound of a frame) is timed outside both and shown in the extra column.  The
    widget falls back to an ``Output`` area on a non-ipympl canvas; its
    ``display`` call (a ``print`` outside a kernel) is silenced.  Median over
    the 20 changes; target <= 30 ms.  The break-down (simulate, set_data, rest
@@ -66,7 +82,8 @@ that warm-up.
    that ``interact`` + the inline backend performs per event (simulate,
    metrics, a new figure as ``uv.plotting.plot_step`` builds it, ``savefig``
    to PNG in memory with ``bbox_inches="tight"``, close), median over the
-   first 10 of the same values; the ratio is full / set_data.  ``plot_step``
+   first 10 of the same values; the ratio is full re-render / (round trip +
+   ipympl frame), both of which end in one PNG encode.  ``plot_step``
    ends with ``draw_idle``, which on Agg is a full draw of its own; the
    benchmark builds the same ``StepFigure`` with ``update(res, draw=False)``
    so that the PNG render is the only one (the conservative comparison).
@@ -200,6 +217,11 @@ def fig_single(table, state):
     for C in uv.CONTROLLERS:
         ctrl = C(BELIEF, TS)
         t_uv, res = timed(lambda: uv.simulate(ctrl, TRUTH, 1.0, T_FINAL), repeat=7)
+        # the same sampled-data loop as a discrete-time nlsys: identical samples
+        sys_dt = rl.sampled_loop(ctrl, TRUTH)
+        t_dt, same = timed(lambda: rl.run_sampled(sys_dt, T_EVAL, 1.0), repeat=3)
+        dp_same = float(np.max(np.abs(res.p - same.outputs[0])))
+        # the continuous-time loop, integrated by solve_ivp
         sys_cl = rl.closed_loop(ctrl, TRUTH)
         ref = rl.run(sys_cl, T_EVAL, 1.0, method="LSODA", rtol=1e-8, atol=1e-10)   # also the warm-up
         dp = float(np.max(np.abs(res.p - ref.outputs[0])))
@@ -211,12 +233,15 @@ def fig_single(table, state):
         best_uv = min(t_uv)
         best_ct = min(min(t_rk45), min(t_lsoda))
         single[C] = best_uv
-        ratio = best_ct / best_uv
-        table.add(1, f"{C.__name__} single run", "ct/uuvlib >= 20x",
-                  f"uuvlib {ms(best_uv)}; ct RK45 {ms(min(t_rk45))}, LSODA {ms(min(t_lsoda))}",
-                  f"{ratio:.1f}x", f"max|dp| {dp * 1e3:.2f} mm; interconnect RK45 {ms(min(t_ic))} ({min(t_ic) / best_uv:.0f}x)",
-                  ratio >= 20)
-        log(f"  fig 1 {C.__name__}: uuvlib {ms(best_uv)}, ct {ms(best_ct)}")
+        r_same, r_cont = min(t_dt) / best_uv, best_ct / best_uv
+        table.add(1, f"{C.__name__} single run", "ct/uuvlib >= 20x, both",
+                  f"uuvlib {ms(best_uv)}; same loop dt=Ts {ms(min(t_dt))}; "
+                  f"continuous RK45 {ms(min(t_rk45))}, LSODA {ms(min(t_lsoda))}",
+                  f"{r_same:.1f}x / {r_cont:.1f}x",
+                  f"max|dp| same {dp_same:.0e} m, continuous {dp * 1e3:.2f} mm; "
+                  f"interconnect RK45 {ms(min(t_ic))} ({min(t_ic) / best_uv:.0f}x)",
+                  r_same >= 20 and r_cont >= 20)
+        log(f"  fig 1 {C.__name__}: uuvlib {ms(best_uv)}, same loop {ms(min(t_dt))}, continuous {ms(best_ct)}")
     state["single"] = single
 
 
@@ -263,6 +288,46 @@ def _wrap_timer(fn, sink):
     return wrapper
 
 
+class _Frames:
+    """The PNG frames ipympl sends for a canvas, as ``backend_webagg_core.get_diff_image`` makes them.
+
+    matplotlib's WebAgg core (which ipympl's canvas subclasses) keeps the last
+    frame; when the size is unchanged and every pixel is opaque it sends a
+    "diff" frame, the changed pixels with the rest zeroed, else the full frame
+    (matplotlib 3.11, ``FigureCanvasWebAggCore.get_diff_image``).  ``send``
+    encodes that frame; ``t_full`` times a full-frame PNG of the same canvas
+    for comparison (outside the figure's total).
+    """
+
+    def __init__(self):
+        self.last = None
+        self.n_diff = 0
+        self.t_full = []
+
+    def send(self, canvas):
+        from PIL import Image
+
+        pixels = np.asarray(canvas.buffer_rgba())
+        buff = pixels.view(np.uint32).squeeze(2)
+        if self.last is None or buff.shape != self.last.shape or (pixels[:, :, 3] != 255).any():
+            out = buff
+        else:
+            out = np.where(buff != self.last, buff, 0)
+            self.n_diff += 1
+        self.last = buff.copy()
+        with io.BytesIO() as png:
+            Image.fromarray(out.view(np.uint8).reshape((*out.shape, 4))).save(png, format="png")
+            size = png.tell()
+        return size
+
+    def full(self, canvas):
+        from PIL import Image
+
+        t0 = time.perf_counter()
+        Image.fromarray(np.asarray(canvas.buffer_rgba())).save(io.BytesIO(), format="png")
+        self.t_full.append(time.perf_counter() - t0)
+
+
 def fig_widgets(table, state, n_changes=20, n_full=10):
     import matplotlib.pyplot as plt
 
@@ -275,7 +340,6 @@ def fig_widgets(table, state, n_changes=20, n_full=10):
         # one full draw done below.  StepFigure blits instead when only the lines changed.
         pending = []
         canvas.draw_idle = lambda *args, **kwargs: pending.append(1)
-        from PIL import Image
         spec = ex.gain_specs[0]
         slider = ex.sliders[spec.name]
         default = float(slider.value)
@@ -283,7 +347,9 @@ def fig_widgets(table, state, n_changes=20, n_full=10):
         t_run, t_upd = [], []
         ex.run = _wrap_timer(ex.run, t_run)
         ex.figure.update = _wrap_timer(ex.figure.update, t_upd)
-        total, refresh, draw, errors = [], [], [], 0
+        total, with_frame, refresh, draw, encode, errors = [], [], [], [], [], 0
+        frame = _Frames()
+        frame.send(canvas)             # the first frame (full); the slider changes then send diffs
         sink = io.StringIO()
         for val in values:
             gc.collect()
@@ -294,13 +360,17 @@ def fig_widgets(table, state, n_changes=20, n_full=10):
                 if pending:                    # the full draw the browser would request
                     canvas.draw()
                     pending.clear()
-                # what ipympl then sends: a PNG of the canvas (a full frame: the upper bound of its diff frame)
-                Image.fromarray(np.asarray(canvas.buffer_rgba())).save(io.BytesIO(), format="png")
                 t2 = time.perf_counter()
+                # what ipympl then sends: the frame as matplotlib's webagg core encodes it
+                frame.send(canvas)
+                t3 = time.perf_counter()
+            frame.full(canvas)
             errors += ex.error is not None
             total.append(t2 - t0)
+            with_frame.append(t3 - t0)
             refresh.append(t1 - t0)
             draw.append(t2 - t1)
+            encode.append(t3 - t2)
         med = statistics.median(total)
         med_run, med_upd = statistics.median(t_run), statistics.median(t_upd)
         rest = statistics.median([r - a - b for r, a, b in zip(refresh, t_run, t_upd)])
@@ -325,9 +395,12 @@ def fig_widgets(table, state, n_changes=20, n_full=10):
         plt.close(ex.figure.fig)
         med_full = statistics.median(full)
         table.add(3, f"{C.__name__} slider {spec.name}", "median <= 30 ms",
-                  f"{ms(med)}; full re-render {ms(med_full)}", f"{med_full / med:.1f}x",
-                  f"sim {ms(med_run)} set_data {ms(med_upd)} "
-                  f"metrics+readout {ms(rest)} draw+png {ms(statistics.median(draw))}; blits {ex.figure.n_blits}/{n_changes}"
+                  f"{ms(med)}; + ipympl frame {ms(statistics.median(with_frame))}; full re-render {ms(med_full)}",
+                  f"{med_full / statistics.median(with_frame):.1f}x",
+                  f"sim {ms(med_run)} set_data {ms(med_upd)} metrics+readout {ms(rest)} "
+                  f"draw {ms(statistics.median(draw))} frame {ms(statistics.median(encode))} "
+                  f"({frame.n_diff} diff frames; a full-frame PNG {ms(statistics.median(frame.t_full))}); "
+                  f"blits {ex.figure.n_blits}/{n_changes}"
                   + (f"; {errors} errors" if errors else ""),
                   med <= 0.030)
         log(f"  fig 3 {C.__name__}: {ms(med)} (full {ms(med_full)})")

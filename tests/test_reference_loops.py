@@ -1,0 +1,47 @@
+"""The benchmark baselines are the same closed loops as uuvlib's (benchmarks/reference_loops.py).
+
+``benchmarks/run.py`` times ``uuvlib.simulate`` against these python-control
+systems; the ratio only means something if they compute the same thing.  They
+are also an independent check of uuvlib's loop: the discrete laws there are
+written out separately (MRAC with numpy 3-vectors), and python-control runs them.
+"""
+
+import pathlib
+import sys
+
+import numpy as np
+import pytest
+
+import uuvlib as uv
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "benchmarks"))
+import reference_loops as rl  # noqa: E402
+
+TS = 0.01
+TRUTH = uv.VehicleParams(v_c=0.5).perturbed(0.2, seed=1)
+
+
+@pytest.mark.parametrize("C", uv.CONTROLLERS, ids=lambda C: C.__name__)
+@pytest.mark.parametrize("step", [1.0, 20.0], ids=["1m", "20m-saturating"])
+def test_sampled_nlsys_reproduces_uuvlib_samples(C, step):
+    ctrl = C(uv.VehicleParams(), TS)
+    res = uv.simulate(ctrl, TRUTH, step, t_final=20.0, substeps=1)
+    out = rl.run_sampled(rl.sampled_loop(ctrl, TRUTH, substeps=1), res.t, step)
+    p, v, T = out.outputs
+    assert np.max(np.abs(p - res.p)) < 1e-9 * max(1.0, step)
+    assert np.max(np.abs(v - res.v)) < 1e-9
+    assert np.max(np.abs(T - res.thrust)) < 1e-7
+    if step == 20.0:      # the hard case really saturates, so anti-windup and hedging were exercised
+        assert np.mean(np.abs(res.thrust) >= TRUTH.T_max - 1e-9) > 0.1
+
+
+@pytest.mark.parametrize("C", uv.CONTROLLERS, ids=lambda C: C.__name__)
+def test_continuous_nlsys_is_the_same_loop_up_to_sampling(C):
+    ctrl = C(uv.VehicleParams(), TS)
+    res = uv.simulate(ctrl, TRUTH, 1.0, t_final=20.0)
+    ref = rl.run(rl.closed_loop(ctrl, TRUTH), res.t, 1.0, method="LSODA", rtol=1e-8, atol=1e-10)
+    dp = np.max(np.abs(ref.outputs[0] - res.p))
+    # the zero-order hold at Ts = 0.01 s moves the response by millimetres, not more
+    assert dp < 1e-2
+    # and the two end at the same place (integral action or the same steady-state law)
+    assert abs(ref.outputs[0][-1] - res.p[-1]) < 5e-3
