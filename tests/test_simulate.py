@@ -100,13 +100,22 @@ def test_batch_equals_single_runs(C):
             np.testing.assert_allclose(rb.signals[name][i], arr, rtol=1e-10, atol=1e-10)
 
 
-def test_record_every_decimates():
+@pytest.mark.parametrize("C", uv.CONTROLLERS, ids=lambda C: C.__name__)
+@pytest.mark.parametrize("n", [None, 3], ids=["single", "batch"])
+def test_record_every_decimates_every_array_and_signal(C, n):
     nom = uv.VehicleParams()
-    full = uv.simulate(uv.PID(nom), nom, 1.0, t_final=5.0)
-    dec = uv.simulate(uv.PID(nom), nom, 1.0, t_final=5.0, record_every=10)
+    plant = nom.perturbed(0.2, seed=4) if n is None else uv.VehicleParams.sample(n, 0.2, seed=4, v_c=0.3)
+    full = uv.simulate(C(nom), plant, 1.0, t_final=5.0)
+    dec = uv.simulate(C(nom), plant, 1.0, t_final=5.0, record_every=10)
     np.testing.assert_array_equal(dec.t, full.t[::10])
-    np.testing.assert_array_equal(dec.p, full.p[::10])
-    np.testing.assert_array_equal(dec.signals["integrator"], full.signals["integrator"][::10])
+    for name in ("p", "v", "thrust"):
+        np.testing.assert_array_equal(getattr(dec, name), getattr(full, name)[..., ::10])
+    assert set(dec.signals) == set(full.signals) == set(C.internals)
+    lead = (51,) if n is None else (n, 51)
+    for name, arr in full.signals.items():
+        vector = arr.ndim > len(lead)
+        assert dec.signals[name].shape == lead + ((3,) if vector else ())
+        np.testing.assert_array_equal(dec.signals[name], arr[..., ::10, :] if vector else arr[..., ::10])
 
 
 def test_cross_check_with_python_control_input_output_response():

@@ -32,7 +32,8 @@ def sat(u, limit):
     """Saturate ``u`` to ``[-limit, limit]`` (floats stay floats)."""
     if isinstance(u, float):
         return limit if u > limit else (-limit if u < -limit else u)
-    return np.clip(u, -limit, limit)
+    # two ufuncs: several times cheaper per call than np.clip on the arrays of a batch
+    return np.minimum(np.maximum(u, -limit), limit)
 
 
 def _abs(x):
