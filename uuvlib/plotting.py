@@ -101,7 +101,11 @@ class StepFigure:
         while len(self.guides[name]) <= k:
             (ln,) = ax.plot([], [], style, color=color, lw=0.9)
             self.guides[name].append(ln)
-        self.guides[name][k].set_data(t, np.broadcast_to(y, t.shape))
+        y = np.asarray(y, dtype=float)
+        if y.ndim == 0 or np.all(y == y.flat[0]):
+            # a constant guide (a bound, a step reference) is two points, not one per sample
+            t, y = np.array([t[0], t[-1]]), np.full(2, y.flat[0])
+        self.guides[name][k].set_data(t, y)
 
     def update(self, result, draw=True):
         """Show ``result`` (a single-vehicle SimResult) by ``set_data``; rescale; redraw."""
