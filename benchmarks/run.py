@@ -56,6 +56,10 @@ that warm-up.
    seed=0, v_c=0.5))``, best-of-3 passes over the six controllers; each pass
    also times the single run (3 runs), interleaved with the batch runs, and
    the ratio uses the best of those 9.  Target: ``t_batch / t_single <= 10``.
+   The single run takes the float path of ``simulate`` (a scalar plant); the
+   extra column also times the same vehicle as a batch of one (the vectorized
+   path with ``n = 1``, best of 3), whose ratio to the batch of 1000 shows how
+   much of a step is per-call overhead that the batch shares.
    Also printed: the speed-up over 1000 single runs estimated as
    ``1000 t_single / t_batch``, and the wall time of one pass over all six
    controllers (best of the 3 passes).
@@ -254,11 +258,15 @@ def fig_batch(table, state):
     for c in ctrls.values():           # warm-up
         uv.simulate(c, batch, 1.0, T_FINAL)
         uv.simulate(c, TRUTH, 1.0, T_FINAL)
-    passes, singles = [], {C: [] for C in ctrls}
+    # the benchmark vehicle as a batch of one: the vectorized loop with n = 1
+    one = uv.VehicleParams(**{f: np.array([float(getattr(TRUTH, f))])
+                              for f in ("m", "mu1", "mu2", "alpha", "T_max", "v_c")})
+    passes, singles, ones = [], {C: [] for C in ctrls}, {C: [] for C in ctrls}
     for _ in range(3):
         per = {}
         for C, c in ctrls.items():
             singles[C] += timed(lambda: uv.simulate(c, TRUTH, 1.0, T_FINAL), repeat=3, warmup=0)[0]
+            ones[C] += timed(lambda: uv.simulate(c, one, 1.0, T_FINAL), repeat=1, warmup=0)[0]
             gc.collect()
             t0 = time.perf_counter()
             uv.simulate(c, batch, 1.0, T_FINAL)
@@ -268,9 +276,11 @@ def fig_batch(table, state):
         tb = min(p[C] for p in passes)
         ts = min(singles[C])
         ratio = tb / ts
+        t1 = min(ones[C])
         table.add(2, f"{C.__name__} batch of 1000", "batch/single <= 10x",
                   f"batch {ms(tb)}; single {ms(ts)}", f"{ratio:.1f}x",
-                  f"vs 1000 single runs: {1000 * ts / tb:.1f}x faster", ratio <= 10)
+                  f"vs 1000 single runs: {1000 * ts / tb:.1f}x faster; "
+                  f"batch of one {ms(t1)} (batch/that {tb / t1:.1f}x)", ratio <= 10)
         log(f"  fig 2 {C.__name__}: {ms(tb)}")
     wall = min(sum(p.values()) for p in passes)
     table.add(2, "all six x 1000 (one pass)", "(report)", f"wall {ms(wall)}", "", "best of 3 passes", "INFO")
