@@ -185,6 +185,7 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
         substeps = _auto_substeps(plant, Ts, max(float(np.max(np.abs(v0))), 0.0))
     h = Ts / substeps
     h2, h6 = h / 2.0, h / 6.0
+    h_vc = h * vc
     absf = math.fabs if n is None else np.abs
 
     scalar = n is None
@@ -264,9 +265,10 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
                     v4 = v + h * k3
                     a = absf(v4)
                     k4 = bT - v4 * a * (mu1_m + mu2_m * a * a)
-                    # p' = v + v_c, integrated with the same stages
-                    p = p + h6 * (v + 2.0 * v2 + 2.0 * v3 + v4) + h * vc
-                    v = v + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+                    # p' = v + v_c, integrated with the same stages: p += h/6 (v + 2 v2 + 2 v3 + v4) + h v_c
+                    p = p + h6 * ((v + v4) + 2.0 * (v2 + v3)) + h_vc
+                    # v += h/6 (k1 + 2 k2 + 2 k3 + k4)
+                    v = v + h6 * ((k1 + k4) + 2.0 * (k2 + k3))
                 if scalar:
                     ok = math.isfinite(v) and math.isfinite(p) and abs(v) < 1e6
                 elif k % 16 == 15 or k == N - 1:
