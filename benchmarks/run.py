@@ -110,7 +110,10 @@ that warm-up.
    time and reference vectors; it does not grow with ``n k``.
 6. **Notebook suite** (``--notebooks``).  ``pytest --nbval-lax
    --nbval-current-env notebooks/`` in the repository root, one run, wall
-   time; PASS when pytest exits 0.
+   time; PASS when pytest exits 0.  A second row sums pytest's
+   ``--durations=0`` per notebook (kernel start-up falls in each notebook's
+   first cell) and names the largest share and the slowest cell, to show
+   whether one chapter dominates.
 
 Profile (``--profile``).  ``cProfile`` of one single run and one 1000-vehicle
 batch run of the two controllers with the slowest single runs in figure 1
@@ -129,6 +132,7 @@ import json
 import os
 import platform
 import pstats
+import re
 import statistics
 import subprocess
 import sys
@@ -508,15 +512,32 @@ def fig_memory(table, state):
 def fig_notebooks(table, state):
     nbdir = REPO / "notebooks"
     nbs = sorted(nbdir.glob("*.ipynb"))
-    cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+    cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--durations=0",
            "--nbval-lax", "--nbval-current-env", "notebooks/"]
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
     wall = time.perf_counter() - t0
-    tail = (proc.stdout.strip().splitlines() or [""])[-1]
+    lines = proc.stdout.strip().splitlines()
+    tail = (lines or [""])[-1]
     ok = proc.returncode == 0 if nbs else "N/A"
+    # pytest's durations: "1.23s call     notebooks/05-lqr.ipynb::Cell 9" (setup/teardown included)
+    per_nb, slowest = {}, (0.0, "")
+    for ln in lines:
+        m = re.match(r"\s*([0-9.]+)s\s+(call|setup|teardown)\s+notebooks/([^:]+)::(.*)", ln)
+        if m:
+            sec, name = float(m.group(1)), m.group(3)
+            per_nb[name] = per_nb.get(name, 0.0) + sec
+            if m.group(2) == "call" and sec > slowest[0]:
+                slowest = (sec, f"{name} {m.group(4)}")
     table.add(6, f"nbval notebooks/ ({len(nbs)} notebooks)", "exit 0 (report time)", f"wall {ms(wall)}", "",
               f"pytest rc={proc.returncode}: {tail[:70]}", ok)
+    if per_nb:
+        total = sum(per_nb.values())
+        top = max(per_nb, key=per_nb.get)
+        table.add(6, "per notebook (sum of cell times)", "(report)",
+                  ", ".join(f"{k.split('-')[0]} {v:.1f} s" for k, v in sorted(per_nb.items())), "",
+                  f"largest {top} {per_nb[top] / total:.0%} of {total:.1f} s; slowest cell {slowest[1]} "
+                  f"{slowest[0]:.1f} s", "INFO")
     log(f"  fig 6: {ms(wall)} rc={proc.returncode}")
 
 
