@@ -194,7 +194,7 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
         # fraction of an element assignment into a numpy array, and floats (unlike the signals dicts,
         # if those were kept) give the garbage collector nothing to traverse
         P, Vv, Th = [], [], []
-        logs = (P.append, Vv.append, Th.append)
+        log_p, log_v, log_T = P.append, Vv.append, Th.append
         sig_logs = None     # [(name, list, components or 0)], made at the first sample
     else:
         P = np.empty(shape)
@@ -216,9 +216,9 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
                 if scalar:
                     T = Tmax if T > Tmax else (-Tmax if T < -Tmax else float(T))
                     if k % record_every == 0:
-                        logs[0](p)
-                        logs[1](v)
-                        logs[2](T)
+                        log_p(p)
+                        log_v(v)
+                        log_T(T)
                         sig = controller.signals
                         if sig_logs is None:
                             # a list or tuple signal holds the components of a vector (last axis)
@@ -270,7 +270,8 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
                     # v += h/6 (k1 + 2 k2 + 2 k3 + k4)
                     v = v + h6 * ((k1 + k4) + 2.0 * (k2 + k3))
                 if scalar:
-                    ok = math.isfinite(v) and math.isfinite(p) and abs(v) < 1e6
+                    # abs(v) < 1e6 is False for NaN and inf too
+                    ok = abs(v) < 1e6 and math.isfinite(p)
                 elif k % 16 == 15 or k == N - 1:
                     # NaN and inf persist, so checking every 16th sample loses nothing but the exact time
                     ok = bool(np.isfinite(p).all()) and float(np.max(np.abs(v))) < 1e6
