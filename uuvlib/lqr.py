@@ -504,8 +504,8 @@ class MRAC(LQR):
         p, v = x
         self._integrate(p - r)
         xI = self.integrator
-        # x = (x_I, p, v), w = (y_c, x_I, p, v); written out component by component (no loops, no
-        # temporaries): the same lines run on floats (a slider) and on (n,) arrays (a batch)
+        # x = (x_I, p, v), w = (y_c, x_I, p, v); written out component by component, without loops
+        # or branches on the data: the same lines run on floats (a slider) and on (n,) arrays (a batch)
         if self._xr is None:
             # first sample after reset: x_ref = x, Theta_hat = 0 (unless set before)
             xr0, xr1, xr2 = xI + 0.0 * p, p + 0.0 * xI, v + 0.0 * xI
