@@ -347,24 +347,20 @@ _STEPS = {uv.PID: _pid_step, uv.Backstepping: _static_step(_backstepping),
 
 
 def _rk4_plant(truth, h, substeps):
-    m, mu1, mu2, alpha, vc, Tm = (float(truth.m), float(truth.mu1), float(truth.mu2), float(truth.alpha),
-                                  float(truth.v_c), float(truth.T_max))
-
-    def f(v, T):
-        av = abs(v)
-        return (alpha * T - mu1 * v * av - mu2 * v * av ** 3) / m
+    """``substeps`` classical RK4 steps of :func:`_plant_rhs` with the thrust held."""
+    rhs = _plant_rhs(truth)
 
     def step(p, v, T):
-        T = _sat(T, Tm)
         for _ in range(substeps):
-            k1 = f(v, T)
+            _, k1 = rhs(p, v, T)
             v2 = v + h / 2.0 * k1
-            k2 = f(v2, T)
+            _, k2 = rhs(p, v2, T)
             v3 = v + h / 2.0 * k2
-            k3 = f(v3, T)
+            _, k3 = rhs(p, v3, T)
             v4 = v + h * k3
-            k4 = f(v4, T)
-            p = p + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4) + h * vc
+            _, k4 = rhs(p, v4, T)
+            # p' = v + v_c does not depend on p: its stages are the v stages plus v_c
+            p = p + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4) + h * float(truth.v_c)
             v = v + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         return p, v
 

@@ -289,21 +289,19 @@ def proj(theta, y, theta_max, eps=0.1, variant="derived"):
     except ValueError:
         raise ValueError(f"theta, y and theta_max must have matching shapes; got {theta.shape}, {y.shape}, "
                          f"{theta_max.shape}") from None
-    out = _proj(theta, y, theta_max, eps, variant)
-    return float(out) if scalar else out
-
-
-def _proj(theta, y, theta_max, eps, variant="derived"):
-    """:func:`proj` without the checks: floats or arrays (the MRAC update's hot path)."""
     tm2 = theta_max * theta_max
     # f(Theta) = ((1 + eps) Theta^2 - Theta_max^2) / (eps Theta_max^2)
     f = ((1.0 + eps) * theta * theta - tm2) / (eps * tm2)
-    if variant == "derived":
-        edge = f > 0.0
-    elif variant == "notes":
-        edge = abs(theta) >= theta_max / (1.0 + eps * eps) ** 0.5
-    else:
-        raise ValueError(f"variant must be 'derived' or 'notes'; got {variant!r}")
+    edge = f > 0.0 if variant == "derived" else np.abs(theta) >= theta_max / np.sqrt(1.0 + eps * eps)
+    out = _proj(theta, y, f, edge)
+    return float(out) if scalar else out
+
+
+def _proj(theta, y, f, edge):
+    """The projection rule: ``(1 - f) y`` where ``edge`` and ``y Theta > 0``, else ``y``.
+
+    Floats or arrays, no checks: shared by :func:`proj` and the MRAC update's hot path.
+    """
     if isinstance(f, float):
         return (1.0 - f) * y if (edge and y * theta > 0.0) else y
     return np.where(edge & (y * theta > 0.0), (1.0 - f) * y, y)
@@ -336,7 +334,7 @@ def _foh_matrices(A, B, h):
 @functools.lru_cache(maxsize=128)
 def _reference_model_steps(b, Q_key, R, nu, Ts):
     """FOH matrices of ``z' = (A_ref - L_nu) z + [B_ref, L_nu, B] (y_c, x, dT)`` over ``Ts`` (cached)."""
-    d = mrac_design(b, np.array(Q_key).reshape(3, 3), R, nu)
+    d = _mrac_cached(b, Q_key, R, nu, (0.0,) * 9)      # the design of MRAC (Q0 = 0), already validated
     A_o = d.A_ref - d.L_nu
     B_all = np.hstack([B_REF[:, None], d.L_nu, d.B])
     return _foh_matrices(A_o, B_all, Ts)
@@ -545,15 +543,14 @@ class MRAC(LQR):
         y1 = (G10 * u_lqr + G11 * f1 + G12 * f2) * g
         y2 = (G20 * u_lqr + G21 * f1 + G22 * f2) * g
         # Proj (11)-(12), "derived": f_i = ((1 + eps) Theta_i^2 - Theta_max_i^2)/(eps Theta_max_i^2)
-        # = c_i Theta_i^2 - 1/eps;  Proj_i = y_i - f_i y_i [f_i > 0 and y_i Theta_i > 0]
-        # (the bracket is a bool, so this is arithmetic for floats and arrays alike; see _proj)
+        # = c_i Theta_i^2 - 1/eps, acting where f_i > 0
         (c0, c1, c2), d = self._proj_c, 1.0 / self.eps
         q0 = c0 * th0 * th0 - d
         q1 = c1 * th1 * th1 - d
         q2 = c2 * th2 * th2 - d
-        y0 = y0 - q0 * y0 * ((q0 > 0.0) & (y0 * th0 > 0.0))
-        y1 = y1 - q1 * y1 * ((q1 > 0.0) & (y1 * th1 > 0.0))
-        y2 = y2 - q2 * y2 * ((q2 > 0.0) & (y2 * th2 > 0.0))
+        y0 = _proj(th0, y0, q0, q0 > 0.0)
+        y1 = _proj(th1, y1, q1, q1 > 0.0)
+        y2 = _proj(th2, y2, q2, q2 > 0.0)
         # Theta_hat' = Proj(Theta_hat, Gamma Phi g)      (10), forward Euler, then clip to the bounds
         Ts = self.Ts
         tm0, tm1, tm2 = self._tm

@@ -195,12 +195,12 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
         # if those were kept) give the garbage collector nothing to traverse
         P, Vv, Th = [], [], []
         log_p, log_v, log_T = P.append, Vv.append, Th.append
-        sig_logs = None     # [(name, list, components or 0)], made at the first sample
     else:
         P = np.empty(shape)
         Vv = np.empty(shape)
         Th = np.empty(shape)
-    rec = {}
+    layout = None       # [(signal name, number of components or 0)], from the first sample
+    rec = {}            # signal name -> list (single vehicle) or (K, n[, comps]) array (batch)
     # Python floats for a single vehicle: float arithmetic is several times faster than numpy scalars
     r_seq = r_all.tolist() if scalar else r_all
     update = controller.update
@@ -215,39 +215,34 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
                 # the plant saturates thrust at its own T_max
                 if scalar:
                     T = Tmax if T > Tmax else (-Tmax if T < -Tmax else float(T))
-                    if k % record_every == 0:
+                else:
+                    T = np.minimum(np.maximum(T, -Tmax), Tmax)
+                if k % record_every == 0:
+                    sig = controller.signals
+                    if layout is None:
+                        # a list or tuple signal holds the components of a vector (last axis)
+                        layout = [(name, len(val) if isinstance(val, (list, tuple)) else 0) for name, val in sig.items()]
+                        rec = {name: [] if scalar else np.empty(shape + ((comps,) if comps else ()))
+                               for name, comps in layout}
+                    if scalar:
                         log_p(p)
                         log_v(v)
                         log_T(T)
-                        sig = controller.signals
-                        if sig_logs is None:
-                            # a list or tuple signal holds the components of a vector (last axis)
-                            sig_logs = [(name, [], len(val) if isinstance(val, (list, tuple)) else 0)
-                                        for name, val in sig.items()]
-                        for name, vals, comps in sig_logs:
+                        for name, comps in layout:
                             if comps:
-                                vals.extend(sig[name])
+                                rec[name].extend(sig[name])
                             else:
-                                vals.append(sig[name])
-                else:
-                    T = np.minimum(np.maximum(T, -Tmax), Tmax)
-                    if k % record_every == 0:
+                                rec[name].append(sig[name])
+                    else:
                         P[j] = p
                         Vv[j] = v
                         Th[j] = T
-                        sig = controller.signals
-                        if not rec:
-                            # a list or tuple signal holds the components of a vector (last axis)
-                            for name, val in sig.items():
-                                comps = (len(val),) if isinstance(val, (list, tuple)) else ()
-                                rec[name] = np.empty(shape + comps)
-                            vector = {name: arr.ndim > len(shape) for name, arr in rec.items()}
-                        for name, arr in rec.items():
-                            if vector[name]:
+                        for name, comps in layout:
+                            if comps:
                                 for i, comp in enumerate(sig[name]):
-                                    arr[j, :, i] = comp
+                                    rec[name][j, :, i] = comp
                             else:
-                                arr[j] = sig[name]
+                                rec[name][j] = sig[name]
                         j += 1
                 if k == N:
                     break
@@ -286,8 +281,8 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
                                  "lower the gains or raise Ts/substeps") from None
     if scalar:
         # vectors were logged flat: reshape to (K, components)
-        rec = {name: (np.array(vals, dtype=float).reshape(len(P), comps) if comps else np.array(vals, dtype=float))
-               for name, vals, comps in (sig_logs or ())}
+        rec = {name: np.array(rec[name], dtype=float).reshape((len(P), comps) if comps else (len(P),))
+               for name, comps in (layout or ())}
         P, Vv, Th = np.array(P), np.array(Vv), np.array(Th)
     else:
         # (K, n, ...) -> (n, K, ...) as views: no copy, no second peak of memory
