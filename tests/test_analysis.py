@@ -1,0 +1,177 @@
+"""uuvlib.analysis: the station-keeping equilibrium off the nominal case (issue 10).
+
+Each prediction is checked against what a simulation does: an offset that is
+finite must be where a run settles, a NaN must be a run that does not settle, and
+the local nature of the stability verdict is tested as a coexisting limit cycle.
+"""
+
+import numpy as np
+import pytest
+import sympy as sp
+
+import uuvlib as uv
+import uuvlib.analysis as an
+
+NOM = uv.VehicleParams()
+# the vehicle of the issue's table: mu1, mu2 -20 %, alpha +20 % (reachable with the explorer's sliders)
+LIGHT = NOM.replace(mu1=20.0, mu2=12.0, alpha=0.96)
+LAWS = (uv.Backstepping, uv.FeedbackLinearization, uv.SlidingMode)
+
+# issue 10, table of section 1: peak-to-peak of p over the last 40 s of a 150 s, 1 m step
+#   (law, true v_c, step settles?, equilibrium locally stable?)
+TABLE = [
+    (uv.FeedbackLinearization, 0.5, True, True),
+    (uv.FeedbackLinearization, 0.6, True, True),
+    (uv.FeedbackLinearization, 0.66, False, True),     # stable equilibrium AND a limit cycle: the step ends on the cycle
+    (uv.FeedbackLinearization, 0.8, False, False),
+    (uv.FeedbackLinearization, 0.95, False, False),
+    (uv.Backstepping, 0.5, True, True),
+    (uv.Backstepping, 0.6, True, True),
+    (uv.Backstepping, 0.66, True, True),
+    (uv.Backstepping, 0.8, True, True),
+    (uv.Backstepping, 0.95, False, False),
+]
+
+
+def _tail(res):
+    return an.tail_peak_to_peak(res, 40.0)
+
+
+@pytest.mark.parametrize("C, v_c, step_settles, locally_stable", TABLE,
+                         ids=[f"{c.__name__}-vc{v}" for c, v, _, _ in TABLE])
+def test_prediction_is_finite_exactly_where_the_equilibrium_holds(C, v_c, step_settles, locally_stable):
+    ctrl = C(NOM)
+    truth = LIGHT.replace(v_c=v_c)
+    pred = an.steady_state_error(ctrl, truth)
+    assert np.isfinite(pred) == locally_stable
+    step = uv.simulate(ctrl, truth, 1.0, t_final=150.0)
+    assert (_tail(step) < 1e-6) == step_settles
+    if step_settles:                         # a run that settles settles where predicted
+        assert abs(step.e[-1] - pred) < 1e-6
+    else:                                    # and one that does not is in a saturating cycle of ~1 m
+        assert _tail(step) > 0.25
+    # the verdict is local: from a state near the equilibrium the loop settles exactly when pred is finite
+    e_eq = an.equilibrium(ctrl, truth).e
+    near = uv.simulate(ctrl, truth, 0.0, t_final=150.0, x0=(e_eq + 0.02, -v_c))
+    assert (_tail(near) < 1e-4) == locally_stable
+    if locally_stable:
+        assert abs(near.e[-1] - pred) < 1e-4
+
+
+def test_coexisting_limit_cycle_near_the_threshold_bounds_the_region_of_attraction():
+    """FL at v_c = 0.66: c > 0 (locally stable) but the 1 m step lies outside the region of attraction."""
+    ctrl = uv.FeedbackLinearization(NOM)
+    truth = LIGHT.replace(v_c=0.66)
+    eq = an.equilibrium(ctrl, truth)
+    assert eq.stable and 0.0 < eq.damping < 3.0
+    e_star = eq.e
+    e0 = e_star + np.array([-0.1, 0.0, 0.1, -(1.0 + e_star)])   # the last one: the state after a 1 m step
+    settles, ptp = an.region_of_attraction(ctrl, truth, e0, np.array([-0.66]), t_final=150.0, window=40.0)
+    assert settles[0, :3].all()
+    assert not settles[0, 3] and ptp[0, 3] > 1.0
+
+
+def test_damping_is_the_issue_formula_and_its_sign_decides_local_stability():
+    """c = (alpha/alpha_hat) m_hat K2 + D'(v_c) - (alpha/alpha_hat) D_hat'(v_c), derived in sympy."""
+    e, v, T, vc = sp.symbols("e v T v_c", real=True)
+    m, mu1, mu2, al, mh, mu1h, mu2h, alh, K1, K2 = sp.symbols("m mu1 mu2 alpha mh mu1h mu2h alh K1 K2", positive=True)
+    w = sp.Symbol("w", positive=True)                 # w = |v| at v = -v_c < 0 (v_c > 0)
+
+    def drag(a, b, x):
+        return a * x * sp.Abs(x) + b * x * sp.Abs(x) ** 3
+    # FL/BS law with the believed model and e' = v + v_c (exact current): alpha_hat T = D_hat(v) + m_hat(-K1 e - K2 (v + v_c))
+    T_law = (drag(mu1h, mu2h, v) + mh * (-K1 * e - K2 * (v + vc))) / alh
+    vdot = (-drag(mu1, mu2, v) + al * T_law) / m
+    c_sym = -m * sp.diff(vdot, v).subs(v, -w)         # m e'' = ... - c e'
+    c_issue = al / alh * mh * K2 + (2 * mu1 * w + 4 * mu2 * w ** 3) - al / alh * (2 * mu1h * w + 4 * mu2h * w ** 3)
+    assert sp.simplify(c_sym - c_issue) == 0
+    c_f = sp.lambdify((m, mu1, mu2, al, mh, mu1h, mu2h, alh, K2, w), c_issue)
+    truth = NOM.corners().replace(v_c=0.7)
+    for C, K2v in ((uv.FeedbackLinearization, 1.8), (uv.Backstepping, 3.0)):
+        eq = an.equilibrium(C(NOM), truth)
+        np.testing.assert_allclose(eq.damping, c_f(truth.m, truth.mu1, truth.mu2, truth.alpha, NOM.m, NOM.mu1,
+                                                   NOM.mu2, NOM.alpha, K2v, 0.7), rtol=1e-12)
+        # at Ts = 0.01 the sampled verdict agrees with the sign of c wherever |c| is not tiny
+        clear = np.abs(eq.damping) > 0.5
+        assert np.array_equal(eq.stable[clear], eq.damping[clear] > 0)
+        if C is uv.FeedbackLinearization:                     # the corners straddle FL's threshold here
+            assert np.any(~eq.stable) and np.any(eq.stable)
+
+
+@pytest.mark.parametrize("C", LAWS, ids=lambda c: c.__name__)
+def test_no_equilibrium_when_the_current_needs_more_than_T_max(C):
+    truth = NOM.corners().replace(v_c=1.0)           # |T*| > 50 N on the high-drag/low-alpha corners only
+    eq = an.equilibrium(C(NOM), truth)
+    assert np.array_equal(eq.exists, np.abs(eq.thrust) < NOM.T_max)
+    assert np.any(~eq.exists) and np.any(eq.exists)
+    pred = an.steady_state_error(C(NOM), truth)
+    assert np.all(np.isnan(pred[~eq.exists]))
+    res = uv.simulate(C(NOM), truth, 1.0, t_final=60.0)
+    # where no equilibrium exists the vehicle is swept away at full thrust, at v_c - top speed over ground
+    gone = ~eq.exists
+    late = res.t >= 40.0
+    drift = (res.p[gone, -1] - res.p[gone][:, late][:, 0]) / (res.t[-1] - res.t[late][0])
+    np.testing.assert_allclose(drift, 1.0 - truth.max_speed[gone], rtol=1e-3)
+    np.testing.assert_allclose(np.abs(res.thrust[gone, -1]), NOM.T_max, atol=1e-6)
+
+
+def test_sliding_mode_layer_too_thin_for_the_sample_period_is_no_equilibrium():
+    """b (rho + beta0)/eps Ts > 2: the sampled boundary layer chatters; the prediction says NaN."""
+    truth = NOM.replace(v_c=0.3)
+    ok, thin = uv.SlidingMode(NOM, eps=0.05), uv.SlidingMode(NOM, eps=0.005)
+    assert np.isfinite(an.steady_state_error(ok, truth))
+    assert np.isnan(an.steady_state_error(thin, truth))
+    assert an.equilibrium(thin, truth).radius > 1.0
+    tail = lambda r: r.t > 30.0
+    r_ok, r_thin = (uv.simulate(c, truth, 1.0, t_final=40.0) for c in (ok, thin))
+    assert np.ptp(r_ok.thrust[tail(r_ok)]) < 1e-6
+    assert np.ptp(r_thin.thrust[tail(r_thin)]) > 10.0      # chattering thrust, not an equilibrium
+
+
+def test_pid_routh_bound_includes_the_drag_damping_of_the_current():
+    """k_i < b k_p (k_d + D'(v_c)/alpha) for s^3 + (d + b k_d) s^2 + b k_p s + b k_i (d = D'/m)."""
+    weak = NOM.corners()[int(np.argmin(NOM.corners().b))]
+    for v_c, ki_ok, ki_bad in ((0.0, 80.0, 90.0), (0.5, 160.0, 185.0)):
+        truth = weak.replace(v_c=v_c)
+        d = an.drag_slope(truth, -v_c) / truth.m
+        bound = truth.b * 40.0 * (40.0 + d / truth.b)
+        assert ki_ok < bound < ki_bad
+        assert an.equilibrium(uv.PID(NOM, ki=ki_ok), truth).stable
+        assert not an.equilibrium(uv.PID(NOM, ki=ki_bad), truth).stable
+    # simulated at v_c = 0 (where a run can start at the equilibrium): decays below the bound, persists above
+    for ki, stable in ((75.0, True), (90.0, False)):
+        res = uv.simulate(uv.PID(NOM, ki=ki), weak, 0.1, t_final=200.0)
+        mid = np.ptp(res.p[(res.t >= 120.0) & (res.t < 160.0)])
+        tail = an.tail_peak_to_peak(res, 40.0)
+        assert (tail < 0.5 * mid) if stable else (tail > 0.9 * mid and tail > 0.05)
+
+
+def test_pd_offset_and_notes_gate():
+    truth = NOM.corners().replace(v_c=0.3)
+    pd = uv.PID(NOM, kp=60.0, ki=0.0, kd=30.0)
+    np.testing.assert_allclose(an.steady_state_error(pd, truth), (30.0 * 0.3 - truth.equilibrium_thrust()) / 60.0)
+    # the notes' gate |v| < 0.5 freezes the integrator at v* = -0.6: no unique equilibrium
+    assert np.isnan(an.steady_state_error(uv.PID(NOM, antiwindup="notes"), NOM.replace(v_c=0.6)))
+    assert an.steady_state_error(uv.PID(NOM), NOM.replace(v_c=0.6)) == 0.0
+
+
+@pytest.mark.parametrize("C", LAWS, ids=lambda c: c.__name__)
+def test_batch_equals_single_vehicles(C):
+    truth = LIGHT.corners(0.1).replace(v_c=0.75)
+    ctrl = C(NOM)
+    batch = an.equilibrium(ctrl, truth)
+    for i in (0, 5, 15):
+        one = an.equilibrium(ctrl, truth[i])
+        for f in ("e", "damping", "stiffness", "radius", "thrust"):
+            assert np.isclose(getattr(batch, f)[i], getattr(one, f), equal_nan=True), f
+        assert batch.stable[i] == one.stable and isinstance(one.stable, bool)
+
+
+def test_bad_input_names_the_parameter():
+    with pytest.raises(TypeError, match="ctrl must be one of"):
+        an.equilibrium(uv.LQR(NOM), NOM)
+    with pytest.raises(TypeError, match="truth must be"):
+        an.equilibrium(uv.PID(NOM), {"m": 10})
+    res = uv.simulate(uv.PID(NOM), NOM, 1.0, t_final=5.0)
+    with pytest.raises(ValueError, match="window"):
+        an.tail_peak_to_peak(res, 10.0)
