@@ -303,7 +303,7 @@ def _lqr_step(c):
 def _mrac_step(c):
     if c.antiwindup != "back-calculation" or c.e0 != 0.0:
         raise NotImplementedError("reference MRAC loop: antiwindup='back-calculation', e0=0 only")
-    from uuvlib.lqr import _reference_model_steps
+    from uuvlib.mrac import _reference_model_steps
 
     d = c.design
     K = np.asarray(d.K, dtype=float)

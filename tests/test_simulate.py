@@ -148,7 +148,15 @@ def test_diverging_run_names_time_and_controller():
     nom = uv.VehicleParams()
     stiff = uv.PID(nom.replace(T_max=1e12), kp=0.0, ki=0.0, kd=1e6)
     with pytest.raises(uv.SimulationDiverged, match=r"diverged at t = .* s with PID"):
-        uv.simulate(stiff, nom.replace(T_max=1e12), 1.0, t_final=5.0, x0=(0.0, 1.0))
+        uv.simulate(stiff, nom.replace(T_max=1e12), 1.0, t_final=5.0, x0=(0.0, 1.0), substeps=4)
+
+
+def test_automatic_substeps_refuse_a_plant_they_cannot_integrate_accurately():
+    nom = uv.VehicleParams()
+    # T_max = 1e12 N lets the vehicle reach ~500 m/s, where the drag is far too stiff for any
+    # affordable number of RK4 steps: the automatic choice says so instead of capping silently
+    with pytest.raises(ValueError, match=r"needs more than \d+ RK4 substeps .* pass substeps="):
+        uv.simulate(uv.PID(nom), nom.replace(T_max=1e12), 1.0, t_final=1.0)
 
 
 def test_reference_callable_and_square_wave():

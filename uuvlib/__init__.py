@@ -11,10 +11,11 @@ so ``import uuvlib`` stays light (no sympy, no Jupyter machinery).
 """
 
 from .controllers import PID, Backstepping, Controller, FeedbackLinearization, SlidingMode, sat
-from .lqr import LQR, MRAC, MRACDesign, dead_zone, lqr_gain, mrac_design, proj
+from .lqr import LQR, lqr_gain
 from .metrics import StepMetrics, step_metrics
+from .mrac import MRAC, MRACDesign, dead_zone, mrac_design, proj
 from .params import VehicleParams
-from .simulate import SimResult, SimulationDiverged, simulate, square_wave
+from .simulation import SimResult, SimulationDiverged, simulate, square_wave
 
 __version__ = "0.1.0"
 

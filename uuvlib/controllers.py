@@ -1,4 +1,4 @@
-"""The controllers of the notes, sections 2-6, behind one interface.
+"""The controllers of the notes, sections 2-5, behind one interface (LQR: ``lqr``, MRAC: ``mrac``).
 
 Every controller is built from what it *believes* about the vehicle (a scalar
 :class:`~uuvlib.VehicleParams`, including the current ``model.v_c`` it
@@ -7,50 +7,68 @@ believes) and the sample period ``Ts``.  Then
 >>> ctrl.reset()
 >>> T = ctrl.update((p, v), r)
 
-``p`` and ``v`` are floats, or arrays of shape ``(n,)`` for a batch of
-vehicles; the returned thrust is saturated to ``+-model.T_max``.  The laws are
-written with arithmetic operators only, so one code path serves floats (fast,
-for a live slider) and arrays (vectorized, for a Monte Carlo run).
+``p`` and ``v`` are floats (or arrays of shape ``(n,)``: one independent controller
+memory per element); the returned thrust is saturated to ``+-model.T_max``.
+
+Each law is written once, as a plain scalar function ``law(g, s, p, v, r, sig) -> T``
+(``g``: the controller's constants, ``s``: its memory, updated in place, ``sig``: the
+internal signals it reports) and compiled by numba (:mod:`uuvlib._jit`).  The same
+function serves ``update()``, the compiled simulation loop, batches and the chapters'
+math-meets-code checks.
 
 Sign conventions: ``e = p - r`` (section 1, ``e = p - p_r``), and
 ``p_r' = p_r'' = 0`` as the notes assume.
+
+Writing your own controller
+---------------------------
+Subclass :class:`Controller` and implement ``reset()`` (call ``super().reset()``) and
+``update(x, r) -> T``; put the internal signals you want recorded in ``self.signals``
+(a dict of floats, or lists of floats for a vector).  :func:`uuvlib.simulate` runs any
+object with ``Ts``, ``reset()``, ``update(x, r)`` and ``signals`` in its plain Python loop.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from . import _validate as V
+from ._jit import njit
 from .params import VehicleParams
+from .plant import drag
+from .plant import sat as _sat
 
 ANTIWINDUP = ("back-calculation", "notes", "none")
+#: Integer codes of the anti-windup variants inside the kernels.
+AW_BACK, AW_NOTES, AW_NONE = 0, 1, 2
+PDOT = ("model", "measured")
 
 
 def sat(u, limit):
-    """Saturate ``u`` to ``[-limit, limit]`` (floats stay floats)."""
-    if isinstance(u, float):
-        return limit if u > limit else (-limit if u < -limit else u)
-    # two ufuncs: several times cheaper per call than np.clip on the arrays of a batch
+    """Saturate ``u`` to ``[-limit, limit]`` (floats stay floats; arrays element-wise)."""
+    if np.ndim(u) == 0 and np.ndim(limit) == 0:
+        return _sat(float(u), float(limit))
     return np.minimum(np.maximum(u, -limit), limit)
-
-
-def _abs(x):
-    return math.fabs(x) if isinstance(x, float) else np.abs(x)
 
 
 class Controller:
     """Base class: ``reset()``, ``update(x, r) -> T``, ``replace(**gains)``.
 
-    Subclasses define ``name``, ``gain_names`` and ``internals`` (the names of
-    the internal signals that :func:`uuvlib.simulate` records, e.g. the
-    integrator state).
+    Subclasses define ``name``, ``gain_names`` and ``internals`` (the names of the
+    internal signals that :func:`uuvlib.simulate` records, e.g. the integrator state).
+
+    The built-in controllers also define a compiled law (``_law``) with its constants
+    ``_g`` and memory ``_s``; :func:`uuvlib.simulate` then runs them in the compiled
+    loop.  A subclass of your own needs none of that: it runs in the plain loop.
     """
 
     name = "controller"
     gain_names: tuple = ()
     internals: tuple = ()
+    #: The compiled law (built-in controllers) and the size of its memory.
+    _law = None
+    _state_size = 0
+    #: ``(name, components)`` of the recorded signals; 0 components: a scalar.
+    _layout: tuple = ()
 
     def __init__(self, model: VehicleParams, Ts: float):
         if not isinstance(model, VehicleParams):
@@ -59,9 +77,20 @@ class Controller:
         if model.is_batch:
             raise ValueError(f"model must be a single vehicle (scalar VehicleParams); got a batch of n={model.n}. "
                              "Pass the batch as the plant to simulate() instead.")
+        object.__setattr__(self, "_frozen", False)
         self.model = model
         self.Ts = V.positive("Ts", Ts, "s")
         self.signals = {}
+
+    # design attributes are fixed at construction: a slider builds a new controller with replace()
+    def __setattr__(self, name, value):
+        if self.__dict__.get("_frozen", False) and (name in self.gain_names or name in ("model", "Ts", "K")):
+            raise AttributeError(f"{type(self).__name__}.{name} is fixed at construction (the compiled law "
+                                 f"already uses it); build a new controller: ctrl.replace({name}=...)")
+        object.__setattr__(self, name, value)
+
+    def _freeze(self):
+        object.__setattr__(self, "_frozen", True)
 
     # the gains as a dict, and a copy with some changed (for sliders)
     @property
@@ -85,15 +114,67 @@ class Controller:
     def reset(self):
         """Clear the controller's memory (integrators, filters, estimates)."""
         self.signals = {}
+        if self._law is not None:
+            self._s = np.zeros(self._state_size)
+            self._S = None      # memory per element when update() is called with arrays
+            self._initial_state(self._s)
+
+    def _initial_state(self, s):
+        """Write the memory a reset controller starts from (zeros unless a law says otherwise)."""
 
     def update(self, x, r):
         """Thrust (N) for the state ``x = (p, v)`` (m, m/s) and reference ``r`` (m)."""
-        raise NotImplementedError
+        if self._law is None:
+            raise NotImplementedError(f"{type(self).__name__}.update(x, r) must return the thrust (N)")
+        p, v = x
+        if np.ndim(p) == 0 and np.ndim(v) == 0 and np.ndim(r) == 0:
+            sig = np.empty(self._n_signals)
+            T = self._law(self._g, self._s, float(p), float(v), float(r), sig)
+            self.signals = self._unpack(sig)
+            return T
+        # arrays: one memory per element, the same law on each
+        p, v, r = np.broadcast_arrays(np.asarray(p, float), np.asarray(v, float), np.asarray(r, float))
+        n = p.size
+        if self._S is None or self._S.shape[0] != n:
+            self._S = np.repeat(self._s[None, :], n, axis=0)
+        sig = np.empty((n, self._n_signals))
+        T = np.empty(n)
+        for i in range(n):
+            T[i] = self._law(self._g, self._S[i], p.flat[i], v.flat[i], r.flat[i], sig[i])
+        self.signals = self._unpack(sig.T)
+        return T.reshape(p.shape)
+
+    @property
+    def _n_signals(self):
+        return sum(max(1, c) for _, c in self._layout)
+
+    def _unpack(self, sig):
+        """Signals dict from a row of the law's ``sig`` output (floats, or lists for vectors)."""
+        out, i = {}, 0
+        for name, comps in self._layout:
+            if comps:
+                out[name] = [_item(sig[i + j]) for j in range(comps)]
+                i += comps
+            else:
+                out[name] = _item(sig[i])
+                i += 1
+        return out
 
     def __repr__(self):
         g = ", ".join(f"{k}={v!r}" if not isinstance(v, np.ndarray) else f"{k}=array{v.shape}"
                       for k, v in self.gains.items())
         return f"{type(self).__name__}(Ts={self.Ts}, {g})"
+
+
+def _item(x):
+    return float(x) if np.ndim(x) == 0 else np.array(x)
+
+
+def _constants(*values):
+    """The constants of a compiled law as a read-only float array."""
+    g = np.array([float(x) for x in values])
+    g.setflags(write=False)
+    return g
 
 
 def _mismatch(model, truth):
@@ -103,8 +184,66 @@ def _mismatch(model, truth):
 
 
 # ---------------------------------------------------------------------------
+# The dirty derivative of section 2's listing, shared by PID and the pdot="measured" laws
+# ---------------------------------------------------------------------------
+@njit
+def dirty_derivative(s, i, p, beta, gain2):
+    """``d_k = beta d_{k-1} + 2/(2 sigma + Ts) (p_k - p_{k-1})``; memory ``s[i:i+3] = (p_{k-1}, d, started)``.
+
+    ``beta = (2 sigma - Ts)/(2 sigma + Ts)``, ``gain2 = 2/(2 sigma + Ts)``: the Tustin
+    discretization of ``s/(sigma s + 1)``.  The first sample starts the filter without a kick.
+    """
+    if s[i + 2] == 0.0:
+        s[i] = p
+        s[i + 2] = 1.0
+    # d_k = beta d_{k-1} + gain2 (p_k - p_{k-1})
+    s[i + 1] = beta * s[i + 1] + gain2 * (p - s[i])
+    s[i] = p
+    return s[i + 1]
+
+
+def _filter_gains(sigma, Ts):
+    # beta = (2 sigma - Ts)/(2 sigma + Ts), gain2 = 2/(2 sigma + Ts), section 2 listing
+    return (2.0 * sigma - Ts) / (2.0 * sigma + Ts), 2.0 / (2.0 * sigma + Ts)
+
+
+# ---------------------------------------------------------------------------
 # Section 2: PID
 # ---------------------------------------------------------------------------
+@njit
+def pid_law(g, s, p, v, r, sig):
+    """PID of section 2, eq. (2).  ``g = (Ts, kp, ki, kd, dirty, beta, gain2, T_max, antiwindup)``;
+    memory ``s = (integrator, e_{k-1}, p_{k-1}, pdot, started)``; ``sig = (integrator, T_unsat)``."""
+    Ts, kp, ki, kd = g[0], g[1], g[2], g[3]
+    T_max, aw = g[7], g[8]
+    # e = p - p_r
+    error = p - r
+    # trapezoidal rule: I_k = I_{k-1} + Ts/2 (e_k + e_{k-1})
+    increment = Ts / 2.0 * (error + s[1])
+    if aw == AW_NOTES and not abs(v) < 0.5:
+        # the notes' "crude anti-windup": integrate only while |v| < 0.5 m/s
+        increment = 0.0
+    s[0] = s[0] + increment
+    s[1] = error
+    if g[4] != 0.0:
+        d = dirty_derivative(s, 2, p, g[5], g[6])
+    else:
+        d = v
+    # T = -k_p e - k_i int(e) - k_d v        (2)
+    T_unsat = -kp * error - ki * s[0] - kd * d
+    T = _sat(T_unsat, T_max)
+    if ki > 0.0:
+        if aw == AW_BACK:
+            # I += Ts/k_i (T_unsat - T): since T = -k_i I + ..., this pulls T_unsat toward T
+            s[0] = s[0] + Ts / ki * (T_unsat - T)
+        elif aw == AW_NOTES:
+            # section 2 listing, verbatim: I += Ts/k_i (T - T_unsat)
+            s[0] = s[0] + Ts / ki * (T - T_unsat)
+    sig[0] = s[0]
+    sig[1] = T_unsat
+    return T
+
+
 class PID(Controller):
     """PID control of section 2, equation (2), with the notes' discrete-time details.
 
@@ -123,9 +262,8 @@ class PID(Controller):
     sigma : float or None, s
         ``None`` (default): the derivative term uses the measured velocity
         ``v``, as in the notes' listing.  A number: a dirty derivative of the
-        position with bandwidth ``1/sigma``,
-        ``d_k = beta d_{k-1} + 2/(2 sigma + Ts) (p_k - p_{k-1})``,
-        ``beta = (2 sigma - Ts)/(2 sigma + Ts)``; it estimates ``e' = v + v_c``.
+        position with bandwidth ``1/sigma`` (:func:`dirty_derivative`); it
+        estimates ``e' = v + v_c``.
     antiwindup : {"back-calculation", "notes", "none"}
         "back-calculation" (default): after saturation,
         ``I += Ts/k_i (T_unsat - T)``, which moves ``T_unsat`` back toward
@@ -147,6 +285,9 @@ class PID(Controller):
     name = "PID"
     gain_names = ("kp", "ki", "kd", "sigma", "antiwindup")
     internals = ("integrator", "T_unsat")
+    _law = staticmethod(pid_law)
+    _state_size = 5
+    _layout = (("integrator", 0), ("T_unsat", 0))
 
     def __init__(self, model, Ts=0.01, kp=40.0, ki=8.0, kd=40.0, sigma=None, antiwindup="back-calculation"):
         super().__init__(model, Ts)
@@ -155,57 +296,87 @@ class PID(Controller):
         self.kd = V.nonnegative("kd", kd, "N s/m")
         self.sigma = None if sigma is None else V.positive("sigma", sigma, "s")
         self.antiwindup = V.choice("antiwindup", antiwindup, ANTIWINDUP)
-        if self.sigma is not None:
-            # beta = (2 sigma - Ts)/(2 sigma + Ts), section 2 listing
-            self._beta = (2.0 * self.sigma - self.Ts) / (2.0 * self.sigma + self.Ts)
-            self._gain2 = 2.0 / (2.0 * self.sigma + self.Ts)
+        beta, gain2 = (0.0, 0.0) if self.sigma is None else _filter_gains(self.sigma, self.Ts)
+        self._g = _constants(self.Ts, self.kp, self.ki, self.kd, self.sigma is not None, beta, gain2,
+                             self.model.T_max, ANTIWINDUP.index(self.antiwindup))
+        self._freeze()
         self.reset()
 
-    def reset(self):
-        super().reset()
-        self.integrator = 0.0   # int(e) dt, m s
-        self.error_d1 = 0.0     # e at the previous sample (the notes start it at 0)
-        self.p_d1 = None        # p at the previous sample, for the dirty derivative
-        self.pdot = 0.0
+    @property
+    def integrator(self):
+        """``int e dt`` (m s), including the anti-windup correction (memory of the law; settable)."""
+        return self._s[0]
 
-    def update(self, x, r):
-        p, v = x
-        Ts = self.Ts
-        # e = p - p_r
-        error = p - r
-        # trapezoidal rule: I_k = I_{k-1} + Ts/2 (e_k + e_{k-1})
-        increment = (Ts / 2.0) * (error + self.error_d1)
-        if self.antiwindup == "notes":
-            # the notes' "crude anti-windup": integrate only while |v| < 0.5 m/s
-            increment = increment * (_abs(v) < 0.5)
-        self.integrator = self.integrator + increment
-        self.error_d1 = error
-        if self.sigma is None:
-            d = v
-        else:
-            if self.p_d1 is None:   # start the filter without a derivative kick
-                self.p_d1 = p
-            # d_k = beta d_{k-1} + 2/(2 sigma + Ts) (p_k - p_{k-1})
-            self.pdot = self._beta * self.pdot + self._gain2 * (p - self.p_d1)
-            self.p_d1 = p
-            d = self.pdot
-        # T = -k_p e - k_i int(e) - k_d v        (2)
-        T_unsat = -self.kp * error - self.ki * self.integrator - self.kd * d
-        T = sat(T_unsat, self.model.T_max)
-        if self.ki > 0.0:
-            if self.antiwindup == "back-calculation":
-                # I += Ts/k_i (T_unsat - T): since T = -k_i I + ..., this pulls T_unsat toward T
-                self.integrator = self.integrator + (Ts / self.ki) * (T_unsat - T)
-            elif self.antiwindup == "notes":
-                # section 2 listing, verbatim: I += Ts/k_i (T - T_unsat)
-                self.integrator = self.integrator + (Ts / self.ki) * (T - T_unsat)
-        self.signals = {"integrator": self.integrator, "T_unsat": T_unsat}
-        return T
+    @integrator.setter
+    def integrator(self, value):
+        self._s[0] = V.real_scalar("integrator", value, unit="m s")
+
+    @property
+    def error_d1(self):
+        """``e`` at the previous sample (m), for the trapezoidal rule (settable)."""
+        return self._s[1]
+
+    @error_d1.setter
+    def error_d1(self, value):
+        self._s[1] = V.real_scalar("error_d1", value, unit="m")
+
+    @property
+    def pdot(self):
+        """The dirty derivative of ``p`` (m/s), when ``sigma`` is set."""
+        return self._s[3]
+
+
+# ---------------------------------------------------------------------------
+# The estimate of e' = p' that the model-based laws use
+# ---------------------------------------------------------------------------
+@njit
+def _pdot(g, s, p, v, i_sigma):
+    """``e' = p'``: ``v + v_c`` with the believed current (``pdot="model"``), or the dirty
+    derivative of the measured ``p`` (``pdot="measured"``); constants at ``g[i_sigma:i_sigma+3]``
+    = (measured, beta, gain2), memory at ``s[0:3]``."""
+    if g[i_sigma] != 0.0:
+        return dirty_derivative(s, 0, p, g[i_sigma + 1], g[i_sigma + 2])
+    return v + g[5]
+
+
+def _pdot_constants(pdot, sigma, Ts):
+    pdot = V.choice("pdot", pdot, PDOT)
+    sigma = V.positive("sigma", sigma, "s")
+    beta, gain2 = _filter_gains(sigma, Ts)
+    return pdot, sigma, (pdot == "measured", beta, gain2)
+
+
+_PDOT_DOC = """pdot : {"model", "measured"}
+        How the law gets ``e' = p' = v + v_c``.  "model" (default, the notes'
+        law): ``v`` plus the *believed* current ``model.v_c``.  "measured": the
+        dirty derivative of the measured position (bandwidth ``1/sigma``), which
+        needs no belief about the current.
+    sigma : float, s
+        Bandwidth of that dirty derivative (used with ``pdot="measured"``)."""
 
 
 # ---------------------------------------------------------------------------
 # Section 3: backstepping
 # ---------------------------------------------------------------------------
+@njit
+def backstepping_law(g, s, p, v, r, sig):
+    """Backstepping of section 3.  ``g = (k1, k2, m, mu1, mu2, v_c, alpha, T_max, measured, beta, gain2)``;
+    ``sig = (zeta, pdot)``."""
+    k1, k2, m, mu1, mu2, alpha, T_max = g[0], g[1], g[2], g[3], g[4], g[6], g[7]
+    e = p - r
+    # e' = p' = v + v_c (believed v_c, or measured)
+    pd = _pdot(g, s, p, v, 8)
+    # zeta = -v_c - k1 e, so  v - zeta = e' + k1 e
+    v_minus_zeta = pd + k1 * e
+    # zeta' = -k1 e'
+    zeta_dot = -k1 * pd
+    # T = m/alpha (-e + mu1/m v|v| + mu2/m v|v|^3 + zeta' - k2 (v - zeta))
+    T_unsat = (m * (-e + zeta_dot - k2 * v_minus_zeta) + drag(v, mu1, mu2)) / alpha
+    sig[0] = v - v_minus_zeta
+    sig[1] = pd
+    return _sat(T_unsat, T_max)
+
+
 class Backstepping(Controller):
     """Backstepping control of section 3.
 
@@ -221,6 +392,7 @@ class Backstepping(Controller):
     Ts : float, s
     k1 : float, 1/s, > 0
     k2 : float, 1/s, > 0
+    {pdot}
 
     Notes
     -----
@@ -232,29 +404,21 @@ class Backstepping(Controller):
     """
 
     name = "Backstepping"
-    gain_names = ("k1", "k2")
-    internals = ("zeta",)
+    gain_names = ("k1", "k2", "pdot", "sigma")
+    internals = ("zeta", "pdot")
+    _law = staticmethod(backstepping_law)
+    _state_size = 3
+    _layout = (("zeta", 0), ("pdot", 0))
 
-    def __init__(self, model, Ts=0.01, k1=1.0, k2=2.0):
+    def __init__(self, model, Ts=0.01, k1=1.0, k2=2.0, pdot="model", sigma=0.05):
         super().__init__(model, Ts)
         self.k1 = V.positive("k1", k1, "1/s")
         self.k2 = V.positive("k2", k2, "1/s")
-        self.reset()
-
-    def update(self, x, r):
-        p, v = x
+        self.pdot, self.sigma, filt = _pdot_constants(pdot, sigma, self.Ts)
         mdl = self.model
-        e = p - r
-        # zeta = -v_c - k1 e
-        zeta = -mdl.v_c - self.k1 * e
-        # zeta' = -k1 e' = -k1 (v + v_c)
-        zeta_dot = -self.k1 * (v + mdl.v_c)
-        av = _abs(v)
-        # T = m/alpha (-e + mu1/m v|v| + mu2/m v|v|^3 + zeta' - k2 (v - zeta))
-        T_unsat = (mdl.m * (-e + zeta_dot - self.k2 * (v - zeta))
-                   + mdl.mu1 * v * av + mdl.mu2 * v * av * av * av) / mdl.alpha
-        self.signals = {"zeta": zeta}
-        return sat(T_unsat, mdl.T_max)
+        self._g = _constants(self.k1, self.k2, mdl.m, mdl.mu1, mdl.mu2, mdl.v_c, mdl.alpha, mdl.T_max, *filt)
+        self._freeze()
+        self.reset()
 
     def steady_state_error(self, truth):
         """Predicted ``e = p - r`` at equilibrium on the true vehicle (m).
@@ -266,6 +430,7 @@ class Backstepping(Controller):
         the believed one.  Valid while ``|T*| < T_max``.
         """
         D, T_star, T_ff = _mismatch(self.model, truth)
+        D = 0.0 * D if self.pdot == "measured" else D
         mdl = self.model
         return -((self.k1 + self.k2) * D + mdl.alpha / mdl.m * (T_star - T_ff)) / (1.0 + self.k1 * self.k2)
 
@@ -273,6 +438,23 @@ class Backstepping(Controller):
 # ---------------------------------------------------------------------------
 # Section 4: feedback linearization
 # ---------------------------------------------------------------------------
+@njit
+def feedback_linearization_law(g, s, p, v, r, sig):
+    """Feedback linearization of section 4.  ``g = (k1, k2, m, mu1, mu2, v_c, alpha, T_max, measured,
+    beta, gain2)``; ``sig = (nu, pdot)``."""
+    k1, k2, m, mu1, mu2, alpha, T_max = g[0], g[1], g[2], g[3], g[4], g[6], g[7]
+    # x1 = p - p_r,  x2 = e' = v + v_c (believed v_c, or measured)
+    x1 = p - r
+    x2 = _pdot(g, s, p, v, 8)
+    # nu = -k1 x1 - k2 x2
+    nu = -k1 * x1 - k2 * x2
+    # T = m/alpha (mu1/m v|v| + mu2/m v|v|^3 + nu)
+    T_unsat = (drag(v, mu1, mu2) + m * nu) / alpha
+    sig[0] = nu
+    sig[1] = x2
+    return _sat(T_unsat, T_max)
+
+
 class FeedbackLinearization(Controller):
     """Feedback linearizing control of section 4.
 
@@ -287,6 +469,7 @@ class FeedbackLinearization(Controller):
     Ts : float, s
     k1 : float, 1/s^2, > 0   (``omega_n^2``)
     k2 : float, 1/s, > 0     (``2 zeta omega_n``)
+    {pdot}
 
     Notes
     -----
@@ -296,35 +479,28 @@ class FeedbackLinearization(Controller):
     """
 
     name = "Feedback linearization"
-    gain_names = ("k1", "k2")
-    internals = ("nu",)
+    gain_names = ("k1", "k2", "pdot", "sigma")
+    internals = ("nu", "pdot")
+    _law = staticmethod(feedback_linearization_law)
+    _state_size = 3
+    _layout = (("nu", 0), ("pdot", 0))
 
-    def __init__(self, model, Ts=0.01, k1=1.0, k2=1.8):
+    def __init__(self, model, Ts=0.01, k1=1.0, k2=1.8, pdot="model", sigma=0.05):
         super().__init__(model, Ts)
         self.k1 = V.positive("k1", k1, "1/s^2")
         self.k2 = V.positive("k2", k2, "1/s")
+        self.pdot, self.sigma, filt = _pdot_constants(pdot, sigma, self.Ts)
+        mdl = self.model
+        self._g = _constants(self.k1, self.k2, mdl.m, mdl.mu1, mdl.mu2, mdl.v_c, mdl.alpha, mdl.T_max, *filt)
+        self._freeze()
         self.reset()
 
     @classmethod
-    def from_natural_frequency(cls, model, Ts=0.01, omega_n=1.0, damping=0.9):
+    def from_natural_frequency(cls, model, Ts=0.01, omega_n=1.0, damping=0.9, **kwargs):
         """``k_1 = omega_n^2``, ``k_2 = 2 zeta omega_n`` (section 4)."""
         omega_n = V.positive("omega_n", omega_n, "rad/s")
         damping = V.positive("damping", damping)
-        return cls(model, Ts, k1=omega_n ** 2, k2=2.0 * damping * omega_n)
-
-    def update(self, x, r):
-        p, v = x
-        mdl = self.model
-        # x1 = p - p_r,  x2 = v + v_c
-        x1 = p - r
-        x2 = v + mdl.v_c
-        # nu = -k1 x1 - k2 x2
-        nu = -self.k1 * x1 - self.k2 * x2
-        av = _abs(v)
-        # T = m/alpha (mu1/m v|v| + mu2/m v|v|^3 + nu)
-        T_unsat = (mdl.mu1 * v * av + mdl.mu2 * v * av * av * av + mdl.m * nu) / mdl.alpha
-        self.signals = {"nu": nu}
-        return sat(T_unsat, mdl.T_max)
+        return cls(model, Ts, k1=omega_n ** 2, k2=2.0 * damping * omega_n, **kwargs)
 
     def steady_state_error(self, truth):
         """Predicted equilibrium error (m): ``e = -(k2 D + alpha_b/m_b (T* - T_ff)) / k1``.
@@ -332,6 +508,7 @@ class FeedbackLinearization(Controller):
         Same notation as :meth:`Backstepping.steady_state_error`.
         """
         D, T_star, T_ff = _mismatch(self.model, truth)
+        D = 0.0 * D if self.pdot == "measured" else D
         mdl = self.model
         return -(self.k2 * D + mdl.alpha / mdl.m * (T_star - T_ff)) / self.k1
 
@@ -339,6 +516,28 @@ class FeedbackLinearization(Controller):
 # ---------------------------------------------------------------------------
 # Section 5: sliding mode
 # ---------------------------------------------------------------------------
+@njit
+def sliding_mode_law(g, s, p, v, r, sig):
+    """Sliding mode of section 5 with the boundary layer.  ``g = (k_s, beta0, m_max, mu1_max, mu2_max,
+    v_c, alpha_min, T_max, measured, beta, gain2, eps, v_c_max)``; ``sig = (s, rho, pdot)``."""
+    k_s, beta0, m_max, mu1_max, mu2_max, alpha_min, T_max = g[0], g[1], g[2], g[3], g[4], g[6], g[7]
+    eps, v_c_max = g[11], g[12]
+    e = p - r
+    # e' = v + v_c (believed v_c, or measured)
+    pd = _pdot(g, s, p, v, 8)
+    # s = e' + k_s e = v + v_c + k_s e
+    s_ = pd + k_s * e
+    av = abs(v)
+    # rho(x) = 1/alpha_min (mu1 v^2 + mu2 v^4 + k_s m_max (|v| + v_c,max))
+    rho_x = (mu1_max * av * av + mu2_max * av * av * av * av + k_s * m_max * (av + v_c_max)) / alpha_min
+    # T = -(rho(x) + beta0) sat(s/eps)
+    T_unsat = -(rho_x + beta0) * _sat(s_ / eps, 1.0)
+    sig[0] = s_
+    sig[1] = rho_x
+    sig[2] = pd
+    return _sat(T_unsat, T_max)
+
+
 class SlidingMode(Controller):
     """Sliding mode control of section 5, with the boundary layer.
 
@@ -357,20 +556,21 @@ class SlidingMode(Controller):
     k_s : float, 1/s, > 0
         Slope of the sliding surface; on ``s = 0``, ``e' = -k_s e``.
     beta0 : float, N, > 0
-        Extra gain; outside the layer ``|s|' <= -alpha_min/m_max beta0``.
+        Extra gain; outside the layer ``|s|' <= -alpha/m beta0``.
     eps : float, m/s, > 0
         Boundary-layer width; ultimate bound ``|e| <= eps/k_s`` when the
-        believed current is right.
+        estimate of ``e'`` is right.
     spread : float in [0, 1)
         Parameter uncertainty the bounds cover (0.2: the notes' +-20 %).
     v_c_max : float, m/s, >= 0
         Bound on the magnitude of the *true* current, ``|v_c| <= v_c_max``:
         ``s'`` contains ``k_s (v + v_c)`` with the true ``v_c``, whatever the
         controller believes.  0.5 m/s covers section 9's current.
-    rho : {"derived", "notes"}
+    rho : {{"derived", "notes"}}
         "derived" (default) uses ``mu_i,max``; "notes" uses the nominal
         ``mu_i`` as printed in section 5, which does not bound the drag of a
         heavier-drag vehicle (ERRATA.md, E7).
+    {pdot}
 
     Notes
     -----
@@ -381,10 +581,14 @@ class SlidingMode(Controller):
     """
 
     name = "Sliding mode"
-    gain_names = ("k_s", "beta0", "eps", "spread", "v_c_max", "rho")
-    internals = ("s", "rho_x")
+    gain_names = ("k_s", "beta0", "eps", "spread", "v_c_max", "rho", "pdot", "sigma")
+    internals = ("s", "rho_x", "pdot")
+    _law = staticmethod(sliding_mode_law)
+    _state_size = 3
+    _layout = (("s", 0), ("rho_x", 0), ("pdot", 0))
 
-    def __init__(self, model, Ts=0.01, k_s=1.0, beta0=5.0, eps=0.05, spread=0.2, v_c_max=0.5, rho="derived"):
+    def __init__(self, model, Ts=0.01, k_s=1.0, beta0=5.0, eps=0.05, spread=0.2, v_c_max=0.5, rho="derived",
+                 pdot="model", sigma=0.05):
         super().__init__(model, Ts)
         self.k_s = V.positive("k_s", k_s, "1/s")
         self.beta0 = V.positive("beta0", beta0, "N")
@@ -392,28 +596,17 @@ class SlidingMode(Controller):
         self.spread = V.real_scalar("spread", spread, low=0.0, high=1.0, high_open=True)
         self.v_c_max = V.nonnegative("v_c_max", v_c_max, "m/s")
         self.rho = V.choice("rho", rho, ("derived", "notes"))
+        self.pdot, self.sigma, filt = _pdot_constants(pdot, sigma, self.Ts)
         mdl = self.model
         up = 1.0 + self.spread
         self.alpha_min = (1.0 - self.spread) * mdl.alpha
         self.m_max = up * mdl.m
         self.mu1_max = up * mdl.mu1 if self.rho == "derived" else mdl.mu1
         self.mu2_max = up * mdl.mu2 if self.rho == "derived" else mdl.mu2
+        self._g = _constants(self.k_s, self.beta0, self.m_max, self.mu1_max, self.mu2_max, mdl.v_c,
+                             self.alpha_min, mdl.T_max, *filt, self.eps, self.v_c_max)
+        self._freeze()
         self.reset()
-
-    def update(self, x, r):
-        p, v = x
-        mdl = self.model
-        e = p - r
-        # s = v + v_c + k_s e
-        s = v + mdl.v_c + self.k_s * e
-        av = _abs(v)
-        # rho(x) = 1/alpha_min (mu1 v^2 + mu2 v^4 + k_s m_max (|v| + v_c,max))
-        rho_x = (self.mu1_max * av * av + self.mu2_max * av ** 4
-                 + self.k_s * self.m_max * (av + self.v_c_max)) / self.alpha_min
-        # T = -(rho(x) + beta0) sat(s/eps)
-        T_unsat = -(rho_x + self.beta0) * sat(s / self.eps, 1.0)
-        self.signals = {"s": s, "rho_x": rho_x}
-        return sat(T_unsat, mdl.T_max)
 
     def rho_of(self, v):
         """``rho`` (N) at velocity ``v`` (m/s)."""
@@ -425,13 +618,20 @@ class SlidingMode(Controller):
 
         At equilibrium ``v = -v_c``, ``T = T*`` and ``T = -(rho + beta0) s/eps``,
         so ``s = -eps T*/(rho(-v_c) + beta0)`` and ``e = (s - D)/k_s`` with
-        ``D = v_c_believed - v_c``.  With ``D = 0`` this is inside the notes'
-        ultimate bound ``|e| <= eps/k_s``.
+        ``D = v_c_believed - v_c`` (0 with ``pdot="measured"``).  With ``D = 0``
+        this is inside the notes' ultimate bound ``|e| <= eps/k_s``.
         """
         D, T_star, _ = _mismatch(self.model, truth)
+        D = 0.0 * D if self.pdot == "measured" else D
         s = -self.eps * T_star / (self.rho_of(-truth.v_c) + self.beta0)
         return (s - D) / self.k_s
 
     def ultimate_bound(self):
         """The notes' ultimate bound ``eps / k_s`` on ``|e|`` (m), section 5."""
         return self.eps / self.k_s
+
+
+for _cls in (Backstepping, FeedbackLinearization, SlidingMode):
+    _cls.__doc__ = _cls.__doc__.replace("{pdot}", _PDOT_DOC).replace("{{", "{").replace("}}", "}")
+del _cls
+

@@ -73,7 +73,7 @@ def _fl_error():
 
 
 def _theta_star():
-    from .lqr import MRAC
+    from .mrac import MRAC
     truth = VehicleParams(m=12.0, mu1=30.0, alpha=0.64)
     return MRAC(_nom()).ideal_theta(truth)
 

@@ -18,10 +18,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .controllers import PID, Backstepping, FeedbackLinearization, SlidingMode
-from .lqr import LQR, MRAC
+from .lqr import LQR
+from .mrac import MRAC
 from .params import VehicleParams
 from .plotting import StepFigure
-from .simulate import SimulationDiverged, simulate
+from .simulation import SimulationDiverged, simulate
 
 
 @dataclass(frozen=True)
