@@ -335,7 +335,7 @@ def region_of_attraction(ctrl: Controller, truth: VehicleParams, e0, v0, t_final
     settles : bool array of shape (len(v0), len(e0))
     ptp : peak-to-peak of ``p`` over the last ``window`` s, same shape (m)
     """
-    from .simulation import simulate
+    from . import simulate     # the function uv.simulate
 
     if truth.is_batch:
         raise ValueError(f"truth must be a single vehicle (scalar VehicleParams); got a batch of n={truth.n}")
