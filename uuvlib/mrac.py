@@ -349,9 +349,23 @@ class MRAC(LQR):
     normalize : float, >= 0
         Normalized gradient: the adaptive direction is divided by
         ``1 + normalize Ts kappa Phi^T Gamma Phi`` (:attr:`kappa`), which bounds the
-        per-sample step of the Euler-updated law.  0 (default) is the notes' law.
+        per-sample step of the Euler-updated law; 0 is the notes' plain gradient.
+        Default 6.  Why: the error read at sample k answers the Theta_hat of sample k-1,
+        so along ``Gamma Phi`` the sampled loop is ``z^2 - z + a = 0`` with
+        ``a = Lambda s / (1 + normalize s)``, ``s = Ts kappa Phi^T Gamma Phi``: stable iff
+        ``a < 1``, free of sample-to-sample oscillation iff ``a <= 1/4``.  The plain law
+        reaches ``a = 1.7`` on a 20 m step and 3.9 on a 30 m step, where Theta_hat jumps
+        bound to bound (ERRATA.md, E18).  ``a < Lambda / normalize`` for every Phi, and
+        ``Lambda <= 1.5`` on the +-20 % box (1 while hedged saturation moves the reference
+        model), so 6 keeps ``a <= 1/4`` at every speed and saturation; on the clean square
+        wave ``s ~ 1e-3`` and the adaptation is the same as the plain law's
+        (:mod:`uuvlib.mrac_analysis`, chapter 6).
     sigma_mod : float, 1/s, >= 0
-        sigma-modification (leakage) ``- sigma_mod Theta_hat`` in the adaptive law; 0: off.
+        sigma-modification (leakage) ``- sigma_mod Theta_hat`` in the adaptive law; 0
+        (default): off.  Under sensor noise it cannot help: the noise biases the
+        estimates (the same noise sample is in ``e`` and in ``Phi``), and leakage only
+        shrinks the biased equilibrium toward 0, i.e. toward the LQR baseline, losing the
+        noise-free benefit at the same rate (ERRATA.md, E21; chapter 6).
     antiwindup : as for :class:`LQR`, on ``x_I``.
 
     Notes
@@ -373,7 +387,7 @@ class MRAC(LQR):
 
     def __init__(self, model, Ts=0.01, Q=Q_NOTES, R=R_NOTES, nu=1e-3, Gamma=(1e3, 1e6, 1e7),
                  theta_max=(0.6, 60.0, 40.0), eps=0.1, e0=0.0, delta=0.5, b=None, hedge=True,
-                 normalize=0.0, sigma_mod=0.0, antiwindup="back-calculation"):
+                 normalize=6.0, sigma_mod=0.0, antiwindup="back-calculation"):
         Controller.__init__(self, model, Ts)
         self.Q, self.R = _weights(Q, R)
         self.antiwindup = V.choice("antiwindup", antiwindup, ANTIWINDUP)
