@@ -175,3 +175,44 @@ def test_bad_input_names_the_parameter():
     res = uv.simulate(uv.PID(NOM), NOM, 1.0, t_final=5.0)
     with pytest.raises(ValueError, match="window"):
         an.tail_peak_to_peak(res, 10.0)
+
+
+@pytest.mark.parametrize("pdot", ["model", "measured"])
+@pytest.mark.parametrize("C", LAWS, ids=lambda c: c.__name__)
+def test_prediction_matches_simulation_for_both_pdot_variants(C, pdot):
+    """Belief: nominal, v_c = 0.2; truth: the 16 corners in 0.5 m/s."""
+    ctrl = C(NOM.replace(v_c=0.2), pdot=pdot)
+    truth = NOM.replace(v_c=0.5).corners()
+    res = uv.simulate(ctrl, truth, 1.0, t_final=80.0)
+    pred = an.steady_state_error(ctrl, truth)
+    np.testing.assert_allclose(res.e[:, -1], pred, atol=1e-5)
+    np.testing.assert_array_equal(ctrl.steady_state_error(truth), pred)       # the method delegates here
+    # the measured p' removes the believed current from the offset; the model variant depends on it
+    other = an.steady_state_error(C(NOM.replace(v_c=-0.4), pdot=pdot), truth)
+    assert np.allclose(other, pred) == (pdot == "measured")
+
+
+def test_sliding_mode_with_measured_pdot_settles_inside_its_bound_in_an_unknown_current():
+    """Issue 10, item 3: 200 vehicles +-20 %, true current 0.5 m/s believed 0, 1 m step, 40 s."""
+    truth = uv.VehicleParams.sample(200, spread=0.2, seed=0, v_c=0.5)
+    out = {}
+    for pdot in ("model", "measured"):
+        ctrl = uv.SlidingMode(NOM, pdot=pdot)
+        res = uv.simulate(ctrl, truth, 1.0, t_final=40.0)
+        out[pdot] = (np.abs(res.e[:, -1]).max(), np.mean(res.metrics().settled), ctrl.ultimate_bound())
+        np.testing.assert_allclose(res.e[:, -1], an.steady_state_error(ctrl, truth), atol=1e-5)
+    worst, settled, bound = out["measured"]
+    assert worst < bound and settled == 1.0
+    worst_m, settled_m, _ = out["model"]
+    assert worst_m > 0.4 and settled_m == 0.0
+
+
+@pytest.mark.parametrize("C", (uv.Backstepping, uv.FeedbackLinearization), ids=lambda c: c.__name__)
+def test_measured_pdot_does_not_restore_the_damping_of_an_over_cancelled_drag(C):
+    v_c = 0.95 if C is uv.Backstepping else 0.8
+    truth = LIGHT.replace(v_c=v_c)
+    ctrl = C(NOM, pdot="measured")
+    eq = an.equilibrium(ctrl, truth)
+    assert eq.exists and eq.damping < 0 and not eq.stable
+    res = uv.simulate(ctrl, truth, 1.0, t_final=150.0)
+    assert _tail(res) > 0.25

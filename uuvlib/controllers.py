@@ -421,18 +421,18 @@ class Backstepping(Controller):
         self.reset()
 
     def steady_state_error(self, truth):
-        """Predicted ``e = p - r`` at equilibrium on the true vehicle (m).
+        """Predicted ``e = p - r`` (m) at equilibrium on the true vehicle; NaN where it does not hold.
 
         At equilibrium ``v = -v_c`` and ``alpha T = drag(v)``; with
-        ``D = v_c_believed - v_c`` the law gives
+        ``D = v_c_believed - v_c`` (0 with ``pdot="measured"``) the law gives
         ``e = -((k1 + k2) D + alpha_b/m_b (T* - T_ff)) / (1 + k1 k2)``, where
         ``T*`` is the true holding thrust and ``T_ff = drag_b(-v_c)/alpha_b``
-        the believed one.  Valid while ``|T*| < T_max``.
+        the believed one.  NaN where ``|T*| >= T_max`` or the equilibrium is
+        unstable (cancelling an over-estimated drag slope removes damping);
+        the verdict is local, see :func:`uuvlib.analysis.steady_state_error`.
         """
-        D, T_star, T_ff = _mismatch(self.model, truth)
-        D = 0.0 * D if self.pdot == "measured" else D
-        mdl = self.model
-        return -((self.k1 + self.k2) * D + mdl.alpha / mdl.m * (T_star - T_ff)) / (1.0 + self.k1 * self.k2)
+        from .analysis import steady_state_error
+        return steady_state_error(self, truth)
 
 
 # ---------------------------------------------------------------------------
@@ -503,14 +503,13 @@ class FeedbackLinearization(Controller):
         return cls(model, Ts, k1=omega_n ** 2, k2=2.0 * damping * omega_n, **kwargs)
 
     def steady_state_error(self, truth):
-        """Predicted equilibrium error (m): ``e = -(k2 D + alpha_b/m_b (T* - T_ff)) / k1``.
+        """Predicted equilibrium error (m): ``e = -(k2 D + alpha_b/m_b (T* - T_ff)) / k1``; NaN where it does not hold.
 
-        Same notation as :meth:`Backstepping.steady_state_error`.
+        Same notation and the same NaN rule as :meth:`Backstepping.steady_state_error`
+        (:func:`uuvlib.analysis.steady_state_error`).
         """
-        D, T_star, T_ff = _mismatch(self.model, truth)
-        D = 0.0 * D if self.pdot == "measured" else D
-        mdl = self.model
-        return -(self.k2 * D + mdl.alpha / mdl.m * (T_star - T_ff)) / self.k1
+        from .analysis import steady_state_error
+        return steady_state_error(self, truth)
 
 
 # ---------------------------------------------------------------------------
@@ -614,17 +613,18 @@ class SlidingMode(Controller):
         return (self.mu1_max * av ** 2 + self.mu2_max * av ** 4 + self.k_s * self.m_max * (av + self.v_c_max)) / self.alpha_min
 
     def steady_state_error(self, truth):
-        """Predicted equilibrium error (m) inside the boundary layer.
+        """Predicted equilibrium error (m) inside the boundary layer; NaN where it does not hold.
 
         At equilibrium ``v = -v_c``, ``T = T*`` and ``T = -(rho + beta0) s/eps``,
         so ``s = -eps T*/(rho(-v_c) + beta0)`` and ``e = (s - D)/k_s`` with
         ``D = v_c_believed - v_c`` (0 with ``pdot="measured"``).  With ``D = 0``
-        this is inside the notes' ultimate bound ``|e| <= eps/k_s``.
+        this is inside the notes' ultimate bound ``|e| <= eps/k_s``.  NaN where
+        ``|T*|`` reaches ``T_max`` or ``rho + beta0`` (no equilibrium inside the
+        layer) or the sampled layer is unstable (``eps`` too thin for ``Ts``);
+        see :func:`uuvlib.analysis.steady_state_error`.
         """
-        D, T_star, _ = _mismatch(self.model, truth)
-        D = 0.0 * D if self.pdot == "measured" else D
-        s = -self.eps * T_star / (self.rho_of(-truth.v_c) + self.beta0)
-        return (s - D) / self.k_s
+        from .analysis import steady_state_error
+        return steady_state_error(self, truth)
 
     def ultimate_bound(self):
         """The notes' ultimate bound ``eps / k_s`` on ``|e|`` (m), section 5."""
