@@ -1,41 +1,128 @@
+"""StepFigure: every frame is a complete image equal to a full draw; figures save to vector formats;
+bad arguments are named."""
+
 import contextlib
 import io
 
 import numpy as np
+import pytest
 
 import uuvlib as uv
 
 
-def _explorer(C=uv.PID):
+def _explorer(C=uv.PID, **kw):
     with contextlib.redirect_stdout(io.StringIO()):
-        ex = uv.widgets.StepExplorer(C)
+        ex = uv.widgets.StepExplorer(C, **kw)
     ex._out = None          # Agg canvas in tests: no Output-area fallback display
-    ex.figure.fig.canvas.draw()
     return ex
 
 
-def test_blitted_update_paints_the_same_pixels_as_a_full_draw():
-    ex = _explorer()
-    blits = ex.figure.n_blits
-    ex.sliders["kp"].value = 42.0            # a small change: limits stay, the lines are blitted
-    assert ex.figure.n_blits == blits + 1
+@pytest.mark.parametrize("C", [uv.PID, uv.MRAC], ids=lambda c: c.__name__)
+@pytest.mark.parametrize("band", [False, True], ids=["no band", "band"])
+def test_every_update_paints_exactly_what_a_full_draw_paints(C, band):
+    """The frame an update leaves in the buffer (background + data artists) == canvas.draw(), 0 pixels off."""
+    ex = _explorer(C, band=band, t_final=10.0)
     canvas = ex.figure.fig.canvas
-    blitted = np.asarray(canvas.buffer_rgba()).copy()
-    canvas.draw()                            # a full draw of the same state
-    full = np.asarray(canvas.buffer_rgba())
-    assert np.mean(np.any(blitted != full, axis=-1)) < 1e-3   # identical up to antialiasing at a few pixels
+    first = ex.gain_specs[0]
+    s = ex.sliders[first.name]
+    for factor in (1.03, 1.06, 0.5, 2.0):       # small moves (background reused) and large ones (rescaled)
+        s.value = min(max(s.value * factor, s.min if not first.log else 10 ** s.min),
+                      s.max if not first.log else 10 ** s.max)
+        shown = np.asarray(canvas.buffer_rgba()).copy()
+        canvas.draw()
+        full = np.asarray(canvas.buffer_rgba())
+        assert np.count_nonzero(np.any(shown != full, axis=-1)) == 0, factor
+    np.testing.assert_array_equal(ex.figure.lines["p"][0].get_ydata(), ex.result.p)
 
 
-def test_large_change_rescales_with_a_full_draw():
+def test_band_is_drawn_and_contains_the_corners():
+    ex = _explorer(uv.PID, band=True, t_final=10.0)
+    assert ex.band_result is not None and ex.band_result.p.shape[0] == 16
+    (coll,) = ex.figure.bands["p"]
+    verts = coll.get_paths()[0].vertices
+    assert verts[:, 1].max() == pytest.approx(ex.band_result.p.max())
+    assert verts[:, 1].min() == pytest.approx(ex.band_result.p.min())
+    ex.band_toggle.value = False
+    assert ex.band_result is None and ex.figure.bands["p"] == []
+
+
+def test_large_change_rescales_and_every_sample_is_visible():
     ex = _explorer()
-    blits = ex.figure.n_blits
     ylim = ex.figure.axes["p"].get_ylim()
     ex.sliders["step"].value = 10.0
-    assert ex.figure.n_blits == blits                       # not blitted: the axes had to change
     assert ex.figure.axes["p"].get_ylim()[1] > 9.0 > ylim[1]
     p = ex.figure.lines["p"][0].get_ydata()
     lo, hi = ex.figure.axes["p"].get_ylim()
-    assert lo <= p.min() and p.max() <= hi                  # every sample visible
+    assert lo <= p.min() and p.max() <= hi
+
+
+def test_bounds_do_not_set_the_scale():
+    """LQR asks about 1 N for a 1 m step: the thrust axis follows the data, not +-T_max = 50 N."""
+    ex = _explorer(uv.LQR)
+    lo, hi = ex.figure.axes["thrust"].get_ylim()
+    T = ex.result.thrust
+    assert hi - lo < 3 * (T.max() - T.min()) and hi < 10.0
+    ex = _explorer(uv.MRAC)
+    lo, hi = ex.figure.axes["theta_hat"].get_ylim()
+    th = ex.result.signals["theta_hat"]
+    assert hi - lo < 3 * (th.max() - th.min())            # not the +-60 of the projection bounds
+    assert [ln.get_label() for ln in ex.figure.lines["theta_hat"]] == list(uv.plotting.THETA_NAMES)
+
+
+def test_x_ref_panel_holds_one_unit():
+    ex = _explorer(uv.MRAC)
+    assert [ln.get_label() for ln in ex.figure.lines["x_ref"]] == ["p_ref", "p"]
+    assert ex.figure.axes["x_ref"].get_ylabel().endswith("[m]")
+
+
+def test_text_is_at_least_10_pt():
+    ex = _explorer(uv.MRAC, band=True)
+    fig = ex.figure.fig
+    fig.canvas.draw()
+    sizes = [t.get_fontsize() for t in fig.findobj(lambda a: hasattr(a, "get_fontsize") and hasattr(a, "get_text"))
+             if t.get_text() and t.get_visible()]
+    assert sizes and min(sizes) >= 10.0
+
+
+@pytest.mark.parametrize("fmt", ["pdf", "svg", "eps", "png"])
+def test_plot_step_saves_to_every_format_with_its_curves(fmt, tmp_path):
+    nom = uv.VehicleParams()
+    res = uv.simulate(uv.PID(nom), nom, 1.0, t_final=5.0)
+    sf = uv.plotting.plot_step(res)
+    sf.redraw()
+    path = tmp_path / f"step.{fmt}"
+    sf.fig.savefig(path)
+    assert path.stat().st_size > 1000
+    assert not any(a.get_animated() for a in sf.fig.findobj())     # vector backends skip animated artists
+    if fmt == "svg":
+        text = path.read_text()
+        # the position curve is in the file: its last point's y coordinate is drawn as a path
+        assert text.count("<path") > 20
+        sf.lines["p"][0].set_gid("uuv-p-curve")
+        sf.fig.savefig(path)
+        assert 'id="uuv-p-curve"' in path.read_text()
+
+
+def test_compare_figure_names_its_parameter():
+    with pytest.raises(ValueError, match="results"):
+        uv.plotting.compare_figure({})
+    with pytest.raises(ValueError, match="results"):
+        uv.plotting.compare_figure([])
+
+
+def test_unknown_panel_names_its_parameter():
+    with pytest.raises(ValueError, match="panels") as info:
+        uv.plotting.StepFigure(("p", "speed"))
+    assert "speed" in str(info.value)
+
+
+def test_plot_envelope_says_the_line_is_the_median():
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    ln = uv.plotting.plot_envelope(ax, np.arange(5.0), np.random.default_rng(0).normal(size=(16, 5)), label="PID")
+    assert "median" in ln.get_label()
+    plt.close(fig)
 
 
 def test_error_message_is_shown_and_escaped():

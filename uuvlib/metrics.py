@@ -1,8 +1,32 @@
-"""Step-response metrics of a :class:`~uuvlib.simulate.SimResult`.
+"""Step-response metrics of a :class:`~uuvlib.SimResult`.
 
 Rise time, settling time and overshoot come from ``control.step_info`` applied
 to the position relative to its start, with the *reference* as the final value
 (so a steady-state error shows up as "did not settle", not as a new target).
+
+What "settled" means here, and what the other numbers mean when a run has not
+settled:
+
+* ``settled``: ``|p - r|`` is within ``threshold`` of the step at the final
+  time, and the run is not in a limit cycle (a sustained oscillation larger
+  than the band that happens to cross it at the last sample is not settled).
+  A limit cycle: the peak-to-peak of ``p`` over the last quarter of the run
+  (:func:`peak_to_peak`) is at least ``2 threshold |step|`` and within 20 % of
+  that over the quarter before, about the same mean (a drift is "moving").
+* ``state``: ``"settled"``; ``"offset"`` (at rest -- peak-to-peak over the
+  last quarter below ``2 threshold |step|`` -- but away from ``r``: the offset
+  is ``steady_state_error``); ``"limit cycle"`` (still oscillating
+  with about the same peak-to-peak over the last two quarters of the run);
+  ``"moving"`` (neither: e.g. a slow creep or a decaying oscillation that has
+  not died out by ``t_final``).
+* ``overshoot`` is measured against the value the run *ends at*, not against
+  the reference: with ``r`` when settled; with the final position when the run
+  is at rest with an offset (PD under a current overshoots its own offset
+  equilibrium, and a pure offset is not an overshoot); NaN when the run is
+  still moving (there is no final value to overshoot).
+* ``steady_state_error`` is ``p - r`` at the final time for a settled run or
+  one at rest with an offset; NaN for a limit cycle or a moving run, where a
+  single number would read as a steady state that does not exist.
 """
 
 from __future__ import annotations
@@ -13,6 +37,50 @@ import numpy as np
 
 from . import _validate as V
 
+#: Fraction of the run (at its end) over which :func:`peak_to_peak` is taken.
+TAIL = 0.25
+
+#: ``StepMetrics.state`` values, in order of increasing trouble.
+STATES = ("settled", "offset", "limit cycle", "moving")
+
+
+def peak_to_peak(result, tail: float = TAIL, signal: str = "p"):
+    """Peak-to-peak of a signal (default the position ``p``, m) over the last ``tail`` of the run.
+
+    The size of what is left of the motion at the end: about 0 for a run at
+    rest (settled or with an offset), the amplitude times two for a limit
+    cycle.
+
+    Parameters
+    ----------
+    result : SimResult
+        A single run (returns a float) or a batch (returns an ``(n,)`` array).
+    tail : float in (0, 1]
+        Fraction of the run, counted from its end (0.25: the last quarter).
+    signal : {"p", "v", "e", "thrust"}
+
+    Examples
+    --------
+    >>> res = uv.simulate(uv.PID(nom), nom, 1.0, t_final=30.0)
+    >>> uv.metrics.peak_to_peak(res) < 1e-3
+    True
+    """
+    tail = V.real_scalar("tail", tail, low=0.0, high=1.0, low_open=True)
+    if signal not in ("p", "v", "e", "thrust"):
+        raise ValueError(f"signal must be one of 'p', 'v', 'e', 'thrust'; got {signal!r}")
+    y = np.asarray(getattr(result, signal), dtype=float)
+    return _ptp_tail(np.asarray(result.t, dtype=float), y, tail)
+
+
+def _ptp_tail(t, y, tail):
+    """``max - min`` of ``y[..., t >= t_end - tail (t_end - t_0)]`` (last axis is time)."""
+    if t.size < 2:
+        return np.zeros(y.shape[:-1]) if y.ndim > 1 else 0.0
+    start = t[-1] - tail * (t[-1] - t[0])
+    w = y[..., t >= start - 1e-12]
+    out = w.max(axis=-1) - w.min(axis=-1)
+    return float(out) if np.ndim(out) == 0 else out
+
 
 @dataclass(frozen=True)
 class StepMetrics:
@@ -22,13 +90,18 @@ class StepMetrics:
     ----------
     rise_time : s, 10 % to 90 % of the step (nan if 90 % is never reached)
     settling_time : s, from when ``|p - r|`` stays within ``threshold`` of the
-        step size (inf if it is outside at the end: "did not settle")
-    overshoot : %, of the step size
-    steady_state_error : m, ``p - r`` at the final time
+        step size (inf if the run has not settled)
+    overshoot : %, of the step, beyond the value the run ends at (see the
+        module docstring): the reference when settled, the final position when
+        at rest with an offset, nan while still moving
+    steady_state_error : m, ``p - r`` at the final time; nan for a limit cycle
+        or a run still moving
     peak_thrust : N, ``max |T|``
     thrust_effort : N s, ``int |T| dt``
     saturated_time : s, time at ``|T| >= T_max`` of the plant
     settled : bool
+    peak_to_peak : m, of ``p`` over the last quarter of the run (:func:`peak_to_peak`)
+    state : "settled", "offset", "limit cycle" or "moving" (:data:`STATES`)
     """
 
     rise_time: float
@@ -39,18 +112,63 @@ class StepMetrics:
     thrust_effort: float
     saturated_time: float
     settled: bool
+    peak_to_peak: float = 0.0
+    state: str = "settled"
 
     def as_dict(self):
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
+    def verdict(self) -> str:
+        """What the end of the run is, in words: "settled in 12.3 s", "offset +0.512 m (at rest)",
+        "limit cycle (p-p 1.21 m)", "did not settle (still moving, p-p 0.05 m)"."""
+        if np.ndim(self.settled):
+            raise ValueError("verdict() describes one vehicle; index the batch metrics first")
+        if self.state == "settled":
+            return f"settled in {self.settling_time:.2f} s"
+        if self.state == "offset":
+            return f"did not settle: offset {_num(self.steady_state_error, '+.3f')} m (at rest)"
+        if self.state == "limit cycle":
+            return f"did not settle: limit cycle (p-p {self.peak_to_peak:.3g} m)"
+        return f"did not settle: still moving (p-p {self.peak_to_peak:.3g} m over the last quarter)"
+
     def summary(self) -> str:
-        """One line of text for a widget readout (single vehicle)."""
+        """One line of text (single vehicle); the widgets show a table instead."""
         def fmt(x, unit, nd=2):
-            return "—" if not np.isfinite(x) else f"{x:.{nd}f} {unit}"
-        settle = fmt(self.settling_time, "s") if self.settled else "did not settle"
-        return (f"rise {fmt(self.rise_time, 's')} | settling (2 %) {settle} | overshoot {self.overshoot:.1f} % | "
-                f"e_ss {self.steady_state_error:+.4f} m | peak |T| {self.peak_thrust:.1f} N | "
-                f"saturated {self.saturated_time:.2f} s")
+            return "—" if not np.isfinite(x) else f"{_num(x, f'.{nd}f')} {unit}"
+        return (f"rise {fmt(self.rise_time, 's')}; {self.verdict()}; overshoot {fmt(self.overshoot, '%', 1)}; "
+                f"peak thrust {fmt(self.peak_thrust, 'N', 1)}; saturated {fmt(self.saturated_time, 's')}")
+
+
+def _num(x, spec):
+    """``format(x, spec)`` without a negative zero ("-0.000" -> "0.000")."""
+    s = format(float(x), spec)
+    stripped = s.lstrip("+-")
+    if s[:1] == "-" and stripped.strip("0.") == "":
+        return ("+" if "+" in spec else "") + stripped
+    return s
+
+
+def _state(t, p, step, e_final, threshold):
+    """``(state, settled, peak-to-peak)`` of one run (see the module docstring)."""
+    band = threshold * (abs(step) if step != 0.0 else 1.0)
+    ptp = _ptp_tail(t, p, TAIL)
+    # the quarter before the last: about the same swing means a sustained oscillation
+    prev, drift = 0.0, np.inf
+    if t.size > 2:
+        t_end, span = t[-1], t[-1] - t[0]
+        last = p[t >= t_end - TAIL * span - 1e-12]
+        before = p[(t >= t_end - 2 * TAIL * span - 1e-12) & (t <= t_end - TAIL * span + 1e-12)]
+        if before.size:
+            prev = float(before.max() - before.min())
+            drift = abs(float(last.mean() - before.mean()))
+    # same swing about the same centre: a sustained oscillation (a drift moves the centre)
+    if ptp >= 2.0 * band and prev > 0.0 and 0.8 <= ptp / prev <= 1.25 and drift < 0.25 * ptp:
+        return "limit cycle", False, ptp
+    if abs(e_final) < band:
+        return "settled", True, ptp
+    if ptp < 2.0 * band:
+        return "offset", False, ptp
+    return "moving", False, ptp
 
 
 def _one(t, p, T, r_final, T_max, threshold):
@@ -63,20 +181,29 @@ def _one(t, p, T, r_final, T_max, threshold):
     effort = float(np.sum(np.abs(T[:-1]) * np.diff(t))) if t.size > 1 else 0.0
     sat_time = float(np.sum(dt[np.abs(T) >= T_max * (1 - 1e-9)]))
     e_final = float(p[-1] - r_final)
+    state, settled, ptp = _state(t, p, step, e_final, threshold)
+    e_ss = e_final if state in ("settled", "offset") else np.nan
     if step == 0.0:
-        # regulation: no step to measure; settled if within threshold (of 1 m) at the end
-        ok = abs(e_final) < threshold
-        return StepMetrics(np.nan, 0.0 if ok else np.inf, 0.0, e_final, peak, effort, sat_time, ok)
+        # regulation: no step to measure; settled if within threshold (of 1 m) at the end and at rest
+        return StepMetrics(np.nan, 0.0 if settled else np.inf, 0.0 if settled else np.nan, e_ss, peak, effort,
+                           sat_time, settled, ptp, state)
     reached = np.any(np.sign(step) * (y - 0.9 * step) >= 0)
-    inside = np.abs(y / step - 1.0) < threshold
-    settled = bool(inside[-1])
+    rise = np.nan
     if reached:
         info = ct.step_info(y, T=t, yfinal=step, SettlingTimeThreshold=threshold)
-        rise, overshoot = float(info["RiseTime"]), float(info["Overshoot"])
-        settling = float(info["SettlingTime"]) if settled else np.inf
+        rise = float(info["RiseTime"])
+    settling = np.inf
+    if settled:
+        info = ct.step_info(y, T=t, yfinal=step, SettlingTimeThreshold=threshold)
+        settling, overshoot = float(info["SettlingTime"]), float(info["Overshoot"])
+    elif state == "offset":
+        # overshoot beyond the offset equilibrium the run rests at, in % of the step
+        final = y[-1]
+        beyond = np.sign(step) * (y - final)
+        overshoot = float(max(beyond.max(), 0.0) / abs(step) * 100.0) if np.sign(final) == np.sign(step) else np.nan
     else:
-        rise, overshoot, settling = np.nan, 0.0, np.inf
-    return StepMetrics(rise, settling, overshoot, e_final, peak, effort, sat_time, settled)
+        overshoot = np.nan
+    return StepMetrics(rise, settling, overshoot, e_ss, peak, effort, sat_time, settled, ptp, state)
 
 
 def step_metrics(result, threshold: float = 0.02) -> StepMetrics:

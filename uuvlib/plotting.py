@@ -1,39 +1,122 @@
 """Plotting helpers: pure functions of a :class:`~uuvlib.SimResult`.
 
 ``StepFigure`` keeps one figure and its lines, so a widget can re-plot by
-``line.set_data`` instead of drawing a new figure on every slider event.
+``line.set_data`` instead of drawing a new figure on every slider event.  It
+can also draw, behind each line, the envelope of a batch of runs (the 16
+corners of the uncertainty box) with the same colour.
+
+Every update is one ordinary full draw (``draw_idle``); nothing is blitted or
+marked animated.  Under ipympl, every frame sent to the browser is a full
+image (never a difference against a frame the browser may have dropped), so
+what the browser shows is the kernel's figure.  The figures save to any
+format matplotlib writes (PNG, PDF, SVG, EPS).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-#: y-axis labels of the panels a StepFigure can show.
+#: y-axis labels (with units) of the panels a StepFigure can show.
 PANELS = {
-    "p": "position p [m]",
-    "v": "velocity v [m/s]",
-    "thrust": "thrust T [N]",
-    "integrator": "integrator ∫e dt [m s]",
-    "zeta": "ζ and v [m/s]",
-    "s": "sliding variable s [m/s]",
+    "p": "p [m]",
+    "v": "v [m/s]",
+    "thrust": "T [N]",
+    "integrator": "x_I [m·s]",
+    "zeta": "ζ, v [m/s]",
+    "s": "s [m/s]",
     "nu": "ν [m/s²]",
-    "x_ref": "x_ref and x",
-    "theta_hat": "Θ̂",
+    "x_ref": "p_ref, p [m]",
+    "v_ref": "v_ref, v [m/s]",
+    "x_I_ref": "x_I,ref, x_I [m·s]",
+    "theta_hat": "Θ̂ [–]",
     "u_ad": "u_ad [N]",
     "e": "e = p − r [m]",
 }
 
+#: What each panel shows, in words (the panel's title when it has one line).
+TITLES = {
+    "p": "position",
+    "v": "velocity (water-relative)",
+    "thrust": "thrust (±T_max dotted)",
+    "integrator": "integrator state x_I = ∫e dt, with anti-windup",
+    "zeta": "virtual control ζ and velocity",
+    "s": "sliding variable (±ε dotted)",
+    "nu": "linear control ν",
+    "x_ref": "reference model p_ref and p",
+    "v_ref": "reference model v_ref and v",
+    "x_I_ref": "reference model x_I,ref and x_I",
+    "theta_hat": "estimates",
+    "u_ad": "adaptive thrust u_ad",
+    "e": "tracking error",
+}
 
-def _signal(result, name):
+#: Legend names of the components of vector signals (the chapter's symbols).
+THETA_NAMES = ("Θ̂_u", "Θ̂₁", "Θ̂₂")
+
+FONT = 10.0   # pt: the smallest text in a figure (readable on a projector)
+
+#: Where each panel's legend goes (a fixed place: "best" searches the data on every draw).
+LEGEND_LOC = {"p": "lower right", "theta_hat": "lower left", "x_ref": "lower right", "v_ref": "upper right",
+              "x_I_ref": "upper left", "zeta": "upper right"}
+
+
+def _series(result, name):
+    """``[(legend name, y)]`` of one panel; ``y`` has time last: (k,) or (n, k) for a batch."""
+    sig = result.signals
     if name == "p":
-        return result.p
+        return [("p", result.p)]
     if name == "v":
-        return result.v
+        return [("v", result.v)]
     if name == "thrust":
-        return result.thrust
+        return [("T", result.thrust)]
     if name == "e":
-        return result.e
-    return result.signals[name]
+        return [("e", result.e)]
+    if name == "zeta":
+        return [("ζ", sig["zeta"]), ("v", result.v)]
+    if name in ("x_ref", "v_ref", "x_I_ref"):
+        # the reference-model state x_ref = (x_I, p, v)_ref against the vehicle's own
+        i, ref, own_name, own = {"x_ref": (1, "p_ref", "p", result.p), "v_ref": (2, "v_ref", "v", result.v),
+                                 "x_I_ref": (0, "x_I,ref", "x_I", sig.get("integrator"))}[name]
+        out = [(ref, np.asarray(sig["x_ref"])[..., i])]
+        return out if own is None else out + [(own_name, own)]
+    if name == "integrator":
+        return [("x_I", sig["integrator"])]
+    y = np.asarray(sig[name])
+    if name == "theta_hat":
+        return [(THETA_NAMES[i], y[..., i]) for i in range(y.shape[-1])]
+    comps = y.shape[-1] if y.ndim == (3 if result.p.ndim == 2 else 2) else 0
+    if comps:
+        return [(f"{name}[{i}]", y[..., i]) for i in range(comps)]
+    return [(name, y)]
+
+
+def _check_panels(panels):
+    if isinstance(panels, str) or not hasattr(panels, "__iter__"):
+        raise ValueError(f"panels must be a sequence of panel names among {sorted(PANELS)}; got {panels!r}")
+    panels = tuple(panels)
+    unknown = [p for p in panels if p not in PANELS]
+    if unknown or not panels:
+        raise ValueError(f"panels must be a non-empty sequence of names among {sorted(PANELS)}; "
+                         f"got unknown {unknown}" if unknown else "panels must not be empty")
+    return panels
+
+
+def _grid(fig, n, margins):
+    """Axes positions: 1-2 panels stacked; 3: the first across the top, two below; 4+: two columns.
+
+    ``margins`` (fixed, in figure fractions, computed once from the figure size): no layout engine
+    runs on each draw (constrained layout would triple the cost of a frame).
+    """
+    kw = margins(n)
+    if n <= 2:
+        gs = fig.add_gridspec(n, 1, **kw)
+        return [gs[i, 0] for i in range(n)]
+    if n == 3:
+        gs = fig.add_gridspec(2, 2, **kw)
+        return [gs[0, :], gs[1, 0], gs[1, 1]]
+    rows = (n + 1) // 2
+    gs = fig.add_gridspec(rows, 2, **kw)
+    return [gs[i // 2, i % 2] for i in range(n)]
 
 
 class StepFigure:
@@ -44,126 +127,200 @@ class StepFigure:
     panels : sequence of str
         Keys of :data:`PANELS` (``"p"``, ``"v"``, ``"thrust"`` and the
         controller's internal signals such as ``"integrator"`` or ``"s"``).
-    figsize : (float, float)
+    figsize : (float, float), inches
     fig : matplotlib Figure, optional
-        Draw into this figure (else ``matplotlib.pyplot.figure``).
+        Draw into this figure (else a new one, constrained layout, not shown by pyplot).
+    title : str, optional
 
     Examples
     --------
     >>> sf = StepFigure(("p", "v", "thrust"))
-    >>> sf.update(result)            # set_data on every line, then draw_idle
+    >>> sf.update(result)                  # set_data on every line, then draw_idle
+    >>> sf.update(result, band=corners)    # and the envelope of a batch run behind each line
+    >>> sf.fig.savefig("step.pdf")
     """
 
     def __init__(self, panels=("p", "v", "thrust"), figsize=(8.0, 6.0), fig=None, title=None):
         import matplotlib.pyplot as plt
 
-        unknown = [p for p in panels if p not in PANELS]
-        if unknown:
-            raise ValueError(f"panels must be among {sorted(PANELS)}; got {unknown}")
-        self.panels = tuple(panels)
-        if fig is None:
+        self.panels = _check_panels(panels)
+        own = fig is None
+        if own:
             with plt.ioff():
                 fig = plt.figure(figsize=figsize)
         self.fig = fig
         self.axes = {}
         self.lines = {}
-        self.guides = {}
-        gs = fig.add_gridspec(len(self.panels), 1, hspace=0.12)
+        self.guides = {}      # reference lines that count for the y-scale (r, Theta*)
+        self.bounds = {}      # limits drawn dotted that do not set the y-scale (T_max, eps, Theta_max)
+        self.bands = {}       # the envelope of a batch behind each line
+        self.titles = {}
         first = None
-        for i, name in enumerate(self.panels):
-            ax = fig.add_subplot(gs[i, 0], sharex=first)
+        w_px, h_px = fig.get_size_inches() * 72.0      # in points: the fonts are in points
+        top_pt = 2.4 * FONT + (1.6 * FONT if title else 0.0)
+
+        def margins(n):
+            rows = n if n <= 2 else (n + 1) // 2
+            # room for 6-character tick labels and the y-label at the left of each column,
+            # for a title line above each row and the tick labels + t-label at the bottom
+            left, bottom, gap_h = 5.4 * FONT, 3.4 * FONT, 3.2 * FONT
+            cols = 1 if n <= 2 else 2
+            right = 0.8 * FONT
+            ax_w = (w_px - left - right - (cols - 1) * left) / cols
+            ax_h = (h_px - top_pt - bottom - (rows - 1) * gap_h) / rows
+            return dict(left=left / w_px, right=1 - right / w_px, bottom=bottom / h_px, top=1 - top_pt / h_px,
+                        wspace=left / max(ax_w, 1.0), hspace=gap_h / max(ax_h, 1.0))
+
+        specs = _grid(fig, len(self.panels), margins) if own else \
+            [fig.add_gridspec(len(self.panels), 1)[i, 0] for i in range(len(self.panels))]
+        for name, spec in zip(self.panels, specs):
+            ax = fig.add_subplot(spec, sharex=first)
             first = first or ax
-            ax.set_ylabel(PANELS[name], fontsize=8)
+            ax.set_ylabel(PANELS[name], fontsize=FONT, labelpad=2)
+            ax.tick_params(labelsize=FONT, pad=2)
+            ax.locator_params(axis="y", nbins=5)
             ax.grid(True, alpha=0.3)
-            if i < len(self.panels) - 1:
-                ax.tick_params(labelbottom=False)
+            ax.set_axisbelow(True)
+            ax.set_autoscale_on(False)     # the limits are ours (_sticky_ylim): never changed behind our back
+            for sp in ax.spines.values():   # below the data: a frame painted on the background equals a full draw
+                sp.set_zorder(0.6)
+            # a plain text, not ax.set_title: a title re-measures the axes on every draw
+            self.titles[name] = ax.text(0.0, 1.0 + 0.25 * FONT / 72.0 / max(ax.get_position().height *
+                                                                                  fig.get_size_inches()[1], 0.1),
+                                        TITLES[name], transform=ax.transAxes, fontsize=FONT, ha="left",
+                                        va="bottom")
             self.axes[name] = ax
             self.lines[name] = []
             self.guides[name] = []
-        self.axes[self.panels[-1]].set_xlabel("t [s]")
-        self._background = None
-        self._draw_cid = None
-        self.n_blits = 0
+            self.bounds[name] = []
+            self.bands[name] = []
+        # the time label on the bottom panel of each column
+        cols = 1 if len(self.panels) <= 2 or not own else 2
+        for name in self.panels[-cols:]:
+            self.axes[name].set_xlabel("t [s]", fontsize=FONT, labelpad=1)
+        for name in self.panels[:-cols]:
+            self.axes[name].tick_params(labelbottom=False)
         if title:
-            fig.suptitle(title, fontsize=10)
+            fig.suptitle(title, fontsize=FONT + 1, y=1 - 0.3 * FONT / h_px)
         self.result = None
+        self.band = None
+        self.n_draws = 0
+        self.n_blits = 0      # kept for old callers: there are no partial frames any more
+        self._background = None
+        self._bg_key = None
+        if own:
+            # we draw this figure ourselves (redraw): no pyplot auto-draw on every set_data, which under
+            # ipympl would make the browser ask for a second, full draw of each update
+            fig.stale_callback = None
+        fig.canvas.mpl_connect("draw_event", _force_full_frames)
 
-    def _ensure_lines(self, name, count, labels):
+    # -- artists
+    def _ensure_lines(self, name, labels):
         ax = self.axes[name]
-        while len(self.lines[name]) < count:
-            (ln,) = ax.plot([], [], lw=1.4)
+        while len(self.lines[name]) < len(labels):
+            (ln,) = ax.plot([], [], lw=1.6)
             self.lines[name].append(ln)
         for ln, lab in zip(self.lines[name], labels):
             ln.set_label(lab)
 
-    def _guide(self, name, k, y, t, style="--", color="0.4"):
-        ax = self.axes[name]
-        while len(self.guides[name]) <= k:
-            (ln,) = ax.plot([], [], style, color=color, lw=0.9)
-            self.guides[name].append(ln)
+    @staticmethod
+    def _const(t, y):
+        # a constant line (a bound, a step reference) is two points, not one per sample
         y = np.asarray(y, dtype=float)
         if y.ndim == 0 or np.all(y == y.flat[0]):
-            # a constant guide (a bound, a step reference) is two points, not one per sample
-            t, y = np.array([t[0], t[-1]]), np.full(2, y.flat[0])
-        self.guides[name][k].set_data(t, y)
+            return np.array([t[0], t[-1]]), np.full(2, y.flat[0])
+        return t, y
 
-    def update(self, result, draw=True):
-        """Show ``result`` (a single-vehicle SimResult) by ``set_data``; rescale; redraw."""
+    def _line(self, store, name, k, t, y, style, color, label=None):
+        ax = self.axes[name]
+        while len(store[name]) <= k:
+            (ln,) = ax.plot([], [], style, color=color, lw=1.0)
+            store[name].append(ln)
+        ln = store[name][k]
+        ln.set_data(*self._const(t, y))
+        ln.set_color(color)
+        if label:
+            ln.set_label(label)
+
+    def update(self, result, draw=True, band=None):
+        """Show ``result`` (a single-vehicle SimResult) by ``set_data``; rescale; redraw.
+
+        ``band``: a batch SimResult of the same controller (e.g. the 16 corners); its
+        min-max envelope is drawn behind each line, in the line's colour.  ``None``
+        removes the envelope.
+        """
         if result.p.ndim != 1:
-            raise ValueError("StepFigure.update shows one vehicle; for a batch use plot_envelope")
+            raise ValueError("StepFigure.update shows one vehicle; for a batch use plot_envelope "
+                             "or pass it as band=")
+        if band is not None and band.p.ndim != 2:
+            raise ValueError("band must be a batch SimResult (arrays of shape (n, k))")
         t = result.t
         ctrl = result.controller
-        limits_changed = False
+        rescaled = False
         for name in self.panels:
-            y = np.asarray(_signal(result, name))
-            if name == "x_ref":
-                # reference-model states against the measured x = (x_I, p, v)
-                x = np.stack([result.signals["integrator"], result.p, result.v], axis=-1)
-                ys = [y[:, 0], y[:, 1], y[:, 2], x[:, 1]]
-                labels = ["x_I,ref", "p_ref", "v_ref", "p"]
-            elif y.ndim == 2:
-                ys = [y[:, i] for i in range(y.shape[1])]
-                labels = [f"{name}[{i}]" for i in range(y.shape[1])]
-            else:
-                ys, labels = [y], [name]
-            if name == "zeta":
-                ys.append(result.v)
-                labels = ["ζ", "v"]
-            self._ensure_lines(name, len(ys), labels)
-            for ln, yy in zip(self.lines[name], ys):
-                ln.set_data(t, yy)
-            if name == "p":
-                self._guide(name, 0, result.r, t, style="--", color="k")
-            elif name == "thrust":
-                self._guide(name, 0, result.plant.T_max, t, style=":")
-                self._guide(name, 1, -result.plant.T_max, t, style=":")
-            elif name == "s" and hasattr(ctrl, "eps"):
-                self._guide(name, 0, ctrl.eps, t, style=":")
-                self._guide(name, 1, -ctrl.eps, t, style=":")
-            elif name == "theta_hat" and hasattr(ctrl, "theta_max"):
-                for i, b in enumerate(ctrl.theta_max):
-                    color = self.lines[name][i].get_color()
-                    self._guide(name, 2 * i, b, t, style=":", color=color)
-                    self._guide(name, 2 * i + 1, -b, t, style=":", color=color)
             ax = self.axes[name]
-            if len(ys) > 1 and ax.get_legend() is None:
-                ax.legend(fontsize=7, loc="upper right")
-            limits_changed |= self._sticky_ylim(ax, self.lines[name] + self.guides[name])
+            series = _series(result, name)
+            self._ensure_lines(name, [lab for lab, _ in series])
+            for ln, (_, y) in zip(self.lines[name], series):
+                ln.set_data(t, y)
+            for ln in self.lines[name][len(series):]:
+                ln.set_data([], [])
+            scale = [y for _, y in series]
+            # the band: min-max of the batch behind each line
+            for coll in self.bands[name]:
+                coll.remove()
+            self.bands[name] = []
+            if band is not None:
+                for ln, (_, Y) in zip(self.lines[name], _series(band, name)):
+                    Y = np.asarray(Y, dtype=float)
+                    lo, hi = np.nanmin(Y, axis=0), np.nanmax(Y, axis=0)
+                    self.bands[name].append(ax.fill_between(band.t, lo, hi, color=ln.get_color(), alpha=0.2,
+                                                            lw=0, zorder=1))
+                    scale += [lo, hi]
+            if name == "p":
+                self._line(self.guides, name, 0, t, result.r, "--", "k", "r")
+                scale.append(result.r)
+            elif name == "thrust":
+                for k, sign in enumerate((1.0, -1.0)):
+                    self._line(self.bounds, name, k, t, sign * result.plant.T_max, ":", "0.35")
+            elif name == "s" and hasattr(ctrl, "eps"):
+                for k, sign in enumerate((1.0, -1.0)):
+                    self._line(self.bounds, name, k, t, sign * ctrl.eps, ":", "0.35")
+            elif name == "theta_hat" and hasattr(ctrl, "ideal_theta"):
+                star = np.asarray(ctrl.ideal_theta(result.plant), dtype=float)
+                for i, ln in enumerate(self.lines[name]):
+                    self._line(self.guides, name, i, t, star[i], "--", ln.get_color())
+                    if hasattr(ctrl, "theta_max"):
+                        b = float(np.asarray(ctrl.theta_max)[i])
+                        self._line(self.bounds, name, 2 * i, t, b, ":", ln.get_color())
+                        self._line(self.bounds, name, 2 * i + 1, t, -b, ":", ln.get_color())
+                self.titles[name].set_text(
+                    "estimates; Θ* = (" + ", ".join(f"{x:.3g}" for x in star) + ") dashed, ±Θ̄ dotted")
+            if len(self.lines[name]) > 1 or name == "p":
+                if ax.get_legend() is None:
+                    ax.legend(fontsize=FONT, loc=LEGEND_LOC.get(name, "upper right"),
+                              ncol=len(self.lines[name]) + (name == "p"), handlelength=1.4,
+                              columnspacing=0.8, borderaxespad=0.2, framealpha=0.85)
+            rescaled |= self._sticky_ylim(ax, scale)
         ax0 = self.axes[self.panels[0]]
         if tuple(ax0.get_xlim()) != (t[0], t[-1]):
             ax0.set_xlim(t[0], t[-1])
-            limits_changed = True
-        self.result = result
+            rescaled = True
+        self.result, self.band = result, band
         if draw:
-            self.redraw(full=limits_changed)
+            self.redraw(full=rescaled)
         return self
 
-    # -- drawing: a full draw when the axes change, else blit the lines onto the saved background
-    def _sticky_ylim(self, ax, artists):
-        """Keep the y-limits while the data fit and fill at least 40 % of them; else rescale (5 % margin)."""
+    @staticmethod
+    def _sticky_ylim(ax, arrays):
+        """Keep the y-limits while the data fit and fill at least 40 % of them; else rescale (5 % margin).
+
+        Only the data, the envelope and the reference count: bounds such as +-T_max are drawn but do
+        not set the scale (a 1 N thrust is not shown on a +-50 N axis).  Returns True if rescaled.
+        """
         lo, hi = np.inf, -np.inf
-        for a in artists:
-            y = np.asarray(a.get_ydata(), dtype=float)
+        for y in arrays:
+            y = np.asarray(y, dtype=float).ravel()
             y = y[np.isfinite(y)]
             if y.size:
                 lo, hi = min(lo, y.min()), max(hi, y.max())
@@ -179,50 +336,94 @@ class StepFigure:
         ax.set_ylim(lo - 0.05 * span, hi + 0.05 * span)
         return True
 
-    def _animated(self):
-        return [a for name in self.panels for a in self.lines[name] + self.guides[name]]
-
-    def _on_draw(self, event):
-        # a full draw (ours, a resize, the browser asking) paints everything but the lines:
-        # keep that as the background, then paint the lines on top
-        canvas = self.fig.canvas
-        self._background = canvas.copy_from_bbox(self.fig.bbox)
-        for a in self._animated():
-            self.fig.draw_artist(a)
+    # -- drawing
+    def _data_artists(self, ax=None):
+        """What changes between updates: lines, guides, bounds, bands and legends (per axes, in draw order)."""
+        arts = set()
+        for name in self.panels:
+            arts.update(self.lines[name] + self.guides[name] + self.bounds[name] + self.bands[name])
+            leg = self.axes[name].get_legend()
+            if leg is not None:
+                arts.add(leg)
+        out = []
+        for a in (self.axes[n] for n in self.panels):
+            # Axes.draw sorts its children by zorder (a stable sort): draw them in that same order
+            out += sorted((c for c in a.get_children() if c in arts), key=lambda c: c.get_zorder())
+        return out
 
     def redraw(self, full=False):
-        """Show the current line data: blit when only the lines changed, else a full (idle) draw."""
+        """Show the current state: one frame, always a complete image of the figure.
+
+        On an Agg-based canvas (Agg, ipympl) the axes, ticks and labels are rendered once into a
+        background (again when the limits, a title or the canvas size change), and each update
+        paints the data artists on a copy of it, in the order a full draw uses: the buffer is
+        pixel for pixel what ``canvas.draw()`` gives.  Under ipympl the frame is then sent as a
+        *full* image (never a difference against a frame the browser may have dropped).  Nothing
+        is marked animated, so ``fig.savefig`` to PDF/SVG/EPS draws everything.  Other canvases
+        get ``draw_idle``.
+        """
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        self.n_draws += 1
         canvas = self.fig.canvas
-        if not hasattr(canvas, "copy_from_bbox"):
+        if not isinstance(canvas, FigureCanvasAgg):
             canvas.draw_idle()
             return
-        if self._draw_cid is None:
-            self._draw_cid = canvas.mpl_connect("draw_event", self._on_draw)
-            full = True
-        for a in self._animated():          # including lines created since the last call
-            a.set_animated(True)
-        if full or self._background is None:
-            self._background = None
-            canvas.draw_idle()
-            return
-        canvas.restore_region(self._background)
-        for a in self._animated():
+        key = (canvas.get_width_height(physical=True), self._titles_key())
+        data = self._data_artists()
+        if full or self._background is None or key != self._bg_key:
+            for a in data:
+                a.set_animated(True)
+            try:
+                FigureCanvasAgg.draw(canvas)      # render only (an ipympl draw() would also send a frame)
+            finally:
+                for a in data:
+                    a.set_animated(False)
+            self._background = canvas.copy_from_bbox(self.fig.bbox)
+            self._bg_key = key
+        else:
+            canvas.restore_region(self._background)
+        for a in data:
             self.fig.draw_artist(a)
-        canvas.blit(self.fig.bbox)
-        self.n_blits += 1
+        self.fig.stale = False
+        _send_full_frame(canvas)
+
+    def _titles_key(self):
+        return tuple(self.titles[n].get_text() for n in self.panels)
+
+
+def _send_full_frame(canvas):
+    """ipympl / webagg: push the renderer's buffer to the browser as one complete PNG."""
+    if hasattr(canvas, "_force_full") and getattr(canvas, "manager", None) is not None:
+        canvas._force_full = True
+        canvas._png_is_old = True
+        canvas.manager.refresh_all()
+
+
+def _force_full_frames(event):
+    """draw_event hook: the frame that follows any draw (ipympl's own, on refresh/resize) is complete."""
+    canvas = event.canvas
+    if hasattr(canvas, "_force_full"):
+        canvas._force_full = True
 
 
 def plot_step(result, panels=("p", "v", "thrust"), **kwargs) -> StepFigure:
-    """Plot one run on a new :class:`StepFigure` and return it."""
+    """Plot one run on a new :class:`StepFigure` and return it (``.fig`` saves to PNG/PDF/SVG/EPS)."""
     return StepFigure(panels, **kwargs).update(result)
 
 
 def plot_envelope(ax, t, Y, color=None, label=None, quantiles=(0.05, 0.95)):
-    """Median line and a shaded band between ``quantiles`` of a batch ``Y`` (n, k)."""
+    """The median of a batch ``Y`` (n, k) as a line, the ``quantiles`` band shaded, min and max thin.
+
+    The legend entry says that the line is the median (``label + " (median)"``).
+    """
     Y = np.asarray(Y)
     lo, med, hi = np.quantile(Y, [quantiles[0], 0.5, quantiles[1]], axis=0)
-    (ln,) = ax.plot(t, med, color=color, label=label, lw=1.4)
-    ax.fill_between(t, lo, hi, color=ln.get_color(), alpha=0.2, lw=0)
+    lab = None if label is None else f"{label} (median)"
+    (ln,) = ax.plot(t, med, color=color, label=lab, lw=1.4)
+    q = f"{100 * quantiles[0]:g}–{100 * quantiles[1]:g} %"
+    ax.fill_between(t, lo, hi, color=ln.get_color(), alpha=0.2, lw=0,
+                    label=None if label is None else f"{label}, {q} of {Y.shape[0]}")
     ax.plot(t, Y.min(axis=0), color=ln.get_color(), lw=0.5, alpha=0.6)
     ax.plot(t, Y.max(axis=0), color=ln.get_color(), lw=0.5, alpha=0.6)
     return ln
@@ -232,6 +433,8 @@ def compare_figure(results: dict, figsize=(9.0, 6.5)):
     """Position, velocity and thrust of several single runs ``{label: SimResult}``, one figure."""
     import matplotlib.pyplot as plt
 
+    if not isinstance(results, dict) or not results:
+        raise ValueError(f"results must be a non-empty dict {{label: SimResult}}; got {results!r}")
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=figsize)
     for label, res in results.items():
         axes[0].plot(res.t, res.p, label=label, lw=1.3)
@@ -240,9 +443,10 @@ def compare_figure(results: dict, figsize=(9.0, 6.5)):
     first = next(iter(results.values()))
     axes[0].plot(first.t, first.r, "k--", lw=0.9, label="r")
     for ax, lab in zip(axes, ("p [m]", "v [m/s]", "T [N]")):
-        ax.set_ylabel(lab)
+        ax.set_ylabel(lab, fontsize=FONT)
+        ax.tick_params(labelsize=FONT)
         ax.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("t [s]")
-    axes[0].legend(fontsize=7, ncol=3)
+    axes[-1].set_xlabel("t [s]", fontsize=FONT)
+    axes[0].legend(fontsize=FONT, ncol=3)
     fig.tight_layout()
     return fig

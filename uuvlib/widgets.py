@@ -1,33 +1,49 @@
 """Live sliders on top of :func:`uuvlib.simulate` and :class:`uuvlib.plotting.StepFigure`.
 
->>> ex = uv.widgets.StepExplorer(uv.PID, panels=("p", "v", "thrust", "integrator"))
->>> ex                        # in a notebook with %matplotlib widget
->>> ex.sliders["kp"].value = 60   # from code: the figure and readout update
+>>> ex = uv.widgets.StepExplorer(uv.PID)      # in a notebook with %matplotlib widget
+>>> ex                                        # sliders, the figure and the readout
+>>> ex.sliders["kp"].value = 60               # from code: the figure and readout update
+>>> uv.widgets.StepExplorer(MyPD, sliders=(uv.widgets.Slider("kp", "k_p [N/m]", 0, 120, 1, 40),))
 
 Moving a slider builds the controller and the true vehicle from the slider
 values, re-simulates, and updates the one persistent figure with
-``line.set_data`` and ``draw_idle``.  A bad combination (a diverging run, an
-impossible gain) shows a message in the readout instead of raising.
+``line.set_data`` and ``draw_idle`` (one full frame per update: what the
+browser shows is the kernel's figure).  With the uncertainty band on, the
+same controller also runs, in one batch call, on the 16 corners of the
++-20 % box around what the controller *believes* (with the true current and
+thrust limit of the sliders), and the figure shades their envelope behind
+each line; the readout gives the worst case.  The parameter-error sliders
+pick one vehicle inside that box: the solid line.  A bad combination (a
+diverging run, an impossible gain) shows a message in the readout instead of
+raising.
+
+Layout: the sliders and the readout in a column beside the figure; in an
+output area too narrow for both, the figure moves below them (a CSS container
+query), never overlapping them and never wider than the output area.  The
+plant sliders (and MRAC's projection bounds) fold into an accordion.
 """
 
 from __future__ import annotations
 
+import copy
 import html
+import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from .controllers import PID, Backstepping, FeedbackLinearization, SlidingMode
-from .lqr import LQR
-from .mrac import MRAC
-from .params import VehicleParams
+from . import (LQR, MRAC, PID, Backstepping, Controller, FeedbackLinearization, SimulationDiverged, SlidingMode,
+               VehicleParams, simulate)
 from .plotting import StepFigure
-from .simulation import SimulationDiverged, simulate
 
 
 @dataclass(frozen=True)
 class Slider:
-    """A slider spec: ``name`` is the keyword it feeds; ``log`` uses a FloatLogSlider (min/max are exponents)."""
+    """A slider spec: ``name`` is the keyword it feeds; ``label`` shows its unit.
+
+    ``log=True`` makes a logarithmic slider: ``min``, ``max``, ``step`` and ``default``
+    are then base-10 exponents, and the label says "(log scale)".
+    """
 
     name: str
     label: str
@@ -54,10 +70,15 @@ def _mrac_kwargs(values):
             "e0": values["e0"]}
 
 
+_LQR_SLIDERS = (Slider("q_I", "Q₁₁ [1/(m·s)²]", -2.0, 3.0, 0.1, np.log10(2.0), log=True),
+                Slider("q_v", "Q₃₃ [s²/m²]", -1.0, 4.0, 0.1, np.log10(200.0), log=True),
+                Slider("R", "R [1/N²]", -4.0, 0.0, 0.1, np.log10(0.02), log=True))
+
 #: Gain sliders of each chapter, and how slider values become constructor keywords.
 SPECS = {
     PID: ((Slider("kp", "k_p [N/m]", 0.0, 120.0, 1.0, 40.0),
-           Slider("ki", "k_i [N/(m·s)]", 0.0, 40.0, 0.5, 8.0),
+           # up to 120: the weakest +-20 % corner loses stability near k_i = 85 (Routh with the drag term)
+           Slider("ki", "k_i [N/(m·s)]", 0.0, 120.0, 0.5, 8.0),
            Slider("kd", "k_d [N·s/m]", 0.0, 150.0, 1.0, 40.0)), _identity),
     Backstepping: ((Slider("k1", "k₁ [1/s]", 0.1, 5.0, 0.05, 1.0),
                     Slider("k2", "k₂ [1/s]", 0.1, 10.0, 0.1, 2.0)), _identity),
@@ -66,19 +87,18 @@ SPECS = {
     SlidingMode: ((Slider("k_s", "k_s [1/s]", 0.1, 5.0, 0.05, 1.0),
                    Slider("beta0", "β₀ [N]", 0.5, 40.0, 0.5, 5.0),
                    Slider("eps", "ε [m/s]", 0.005, 0.5, 0.005, 0.05)), _identity),
-    LQR: ((Slider("q_I", "Q₁₁ (x_I)", -2.0, 3.0, 0.1, np.log10(2.0), log=True),
-           Slider("q_v", "Q₃₃ (v)", -1.0, 4.0, 0.1, np.log10(200.0), log=True),
-           Slider("R", "R [1/N²]", -4.0, 0.0, 0.1, np.log10(0.02), log=True)), _lqr_kwargs),
-    MRAC: ((Slider("q_I", "Q₁₁ (x_I)", -2.0, 3.0, 0.1, np.log10(2.0), log=True),
-            Slider("q_v", "Q₃₃ (v)", -1.0, 4.0, 0.1, np.log10(200.0), log=True),
-            Slider("R", "R [1/N²]", -4.0, 0.0, 0.1, np.log10(0.02), log=True),
-            Slider("nu", "ν", -4.0, 0.0, 0.1, -3.0, log=True),
-            Slider("gamma_scale", "Γ / Γ_default", -4.0, 1.0, 0.1, 0.0, log=True),
-            Slider("theta_max_u", "Θ̄_u", 0.05, 2.0, 0.05, 0.6),
-            Slider("theta_max_1", "Θ̄_1 (v|v|)", 1.0, 100.0, 1.0, 60.0),
-            Slider("theta_max_2", "Θ̄_2 (v|v|³)", 1.0, 100.0, 1.0, 40.0),
-            Slider("e0", "dead zone e₀", 0.0, 0.01, 0.0005, 0.0)), _mrac_kwargs),
+    LQR: (_LQR_SLIDERS, _lqr_kwargs),
+    MRAC: (_LQR_SLIDERS + (
+        Slider("nu", "ν [–]", -4.0, 0.0, 0.1, -3.0, log=True),
+        Slider("gamma_scale", "Γ / Γ_default [–]", -4.0, 1.0, 0.1, 0.0, log=True),
+        Slider("theta_max_u", "Θ̄_u [–]", 0.05, 2.0, 0.05, 0.6),
+        Slider("theta_max_1", "Θ̄₁ [N·s²/m²]", 1.0, 100.0, 1.0, 60.0),
+        Slider("theta_max_2", "Θ̄₂ [N·s⁴/m⁴]", 1.0, 100.0, 1.0, 40.0),
+        Slider("e0", "dead zone e₀ [‖x − x_ref‖]", 0.0, 0.01, 0.0005, 0.0)), _mrac_kwargs),
 }
+
+#: Gain sliders folded into an accordion (chapter -> (title, names)).
+FOLDED = {MRAC: ("projection bounds Θ̄ and dead zone", ("theta_max_u", "theta_max_1", "theta_max_2", "e0"))}
 
 #: Sliders for the true vehicle, the currents, the thrust limit and the step.
 PLANT_SLIDERS = (
@@ -102,18 +122,67 @@ DEFAULT_PANELS = {
     MRAC: ("p", "thrust", "x_ref", "theta_hat"),
 }
 
+#: Width (px) of the column of sliders and readout.
+CONTROLS_WIDTH = 310
+
+#: The uncertainty band is on by default when its 16 runs cost at most this (ms, measured at construction).
+BAND_BUDGET_MS = 20.0
+
+
+def _lookup(table, cls):
+    """``table[k]`` for the first class ``k`` in ``cls``'s MRO (a subclass inherits its parent's entry)."""
+    for k in getattr(cls, "__mro__", ()):
+        if k in table:
+            return table[k]
+    return None
+
 
 def make_slider(spec: Slider, continuous_update=True):
-    """An ipywidgets slider for ``spec``."""
+    """An ipywidgets slider for ``spec`` (log sliders say so in their label)."""
     import ipywidgets as W
 
-    common = dict(description=spec.label, continuous_update=continuous_update,
-                  style={"description_width": "11em"}, layout=W.Layout(width="26em"))
+    label = spec.label + (" (log scale)" if spec.log else "")
+    common = dict(description=label, description_allow_html=False, continuous_update=continuous_update,
+                  style={"description_width": "45%"}, layout=W.Layout(width="100%", margin="1px 0"))
     if spec.log:
-        return W.FloatLogSlider(value=10 ** spec.default, base=10, min=spec.min, max=spec.max, step=spec.step,
-                                readout_format=".3g", **common)
-    return W.FloatSlider(value=spec.default, min=spec.min, max=spec.max, step=spec.step,
-                         readout_format=".3g", **common)
+        s = W.FloatLogSlider(value=10 ** spec.default, base=10, min=spec.min, max=spec.max, step=spec.step,
+                             readout_format=".3g", **common)
+    else:
+        s = W.FloatSlider(value=spec.default, min=spec.min, max=spec.max, step=spec.step, readout_format=".3g",
+                          **common)
+    s.tooltip = label
+    return s
+
+
+_CSS = """
+<style>
+.uuv-explorer {{ container-type: inline-size; width: 100%; }}
+.uuv-explorer .uuv-grid {{ display: grid !important; grid-template-columns: {cw}px max-content;
+  grid-template-areas: "controls figure" "readout figure"; column-gap: 14px; row-gap: 4px;
+  align-items: start; justify-content: start; }}
+.uuv-explorer .uuv-controls {{ grid-area: controls; min-width: 0; }}
+.uuv-explorer .uuv-readout {{ grid-area: readout; min-width: 0; }}
+.uuv-explorer .uuv-figure {{ grid-area: figure; min-width: 0; }}
+.uuv-explorer .uuv-figure .jupyter-matplotlib-figure {{ margin: 0; }}
+.uuv-explorer .widget-slider .widget-label {{ white-space: nowrap; overflow: hidden; text-overflow: ellipsis; }}
+.uuv-explorer .widget-readout {{ min-width: 3.6em; }}
+.uuv-explorer .uuv-readout table {{ border-collapse: collapse; font-size: 13px; line-height: 1.3; width: 100%; }}
+.uuv-explorer .uuv-readout th, .uuv-explorer .uuv-readout td {{ padding: 1px 6px 1px 0; text-align: left;
+  vertical-align: top; font-weight: normal; }}
+.uuv-explorer .uuv-readout thead th {{ font-weight: bold; border-bottom: 1px solid #bbb; }}
+.uuv-explorer .uuv-readout tbody th {{ color: #555; white-space: nowrap; }}
+.uuv-explorer .uuv-readout .uuv-bad {{ color: #b00; }}
+.uuv-explorer .uuv-readout .uuv-note {{ color: #555; font-size: 12px; }}
+@container (max-width: {wide}px) {{
+  .uuv-explorer .uuv-grid {{ grid-template-columns: {cw}px minmax(0, 1fr);
+    grid-template-areas: "controls readout" "figure figure"; }}
+}}
+@container (max-width: {narrow}px) {{
+  .uuv-explorer .uuv-grid {{ grid-template-columns: minmax(0, 1fr);
+    grid-template-areas: "controls" "readout" "figure"; }}
+}}
+</style>
+"""
 
 
 class StepExplorer:
@@ -121,8 +190,12 @@ class StepExplorer:
 
     Parameters
     ----------
-    controller_cls : one of the six controller classes
-    panels : panels of the figure (default: the chapter's, see DEFAULT_PANELS)
+    controller_cls : a :class:`uuvlib.Controller` subclass
+        One of the six (or a subclass of one: it inherits its sliders), or your own
+        controller with ``sliders=``; it is built as ``controller_cls(model, Ts, **gains, **fixed)``.
+    sliders : sequence of :class:`Slider`, optional
+        Gain sliders (their names are constructor keywords).  Default: the chapter's (:data:`SPECS`).
+    panels : panels of the figure (default: the chapter's, :data:`DEFAULT_PANELS`; else p, v, thrust)
     t_final : float, s
     Ts : float, s
     model : VehicleParams
@@ -131,51 +204,146 @@ class StepExplorer:
         Constructor keywords that no slider sets (e.g. ``antiwindup="notes"``).
     continuous_update : bool
         Re-simulate while dragging (True) or on release.
+    figsize : (float, float), inches
+    band : bool or "auto"
+        The uncertainty band (the 16 corners of the ``spread`` box around ``model``):
+        "auto" (default) turns it on when its runs cost at most :data:`BAND_BUDGET_MS` here
+        (measured once at construction), and never for a controller without a SPECS entry
+        (a student's controller may not accept arrays).  A checkbox toggles it.
+    spread : float in [0, 1)
+        Relative size of the box (0.2: the notes' +-20 %).
 
     Attributes
     ----------
     sliders : dict name -> slider (gains first, then the plant's)
+    band_toggle : ipywidgets.Checkbox
     figure : StepFigure
-    readout : ipywidgets.HTML with the metrics, or the error message
+    readout : ipywidgets.HTML with the metrics table, or the error message
     result : the last SimResult (None after an error)
+    band_result : the last batch SimResult of the corners (None when off or failed)
+    timings : list of dicts, kernel time per update (ms): "run", "band", "plot", "total"
     """
 
     def __init__(self, controller_cls, panels=None, t_final=30.0, Ts=0.01, model=None, fixed=None,
-                 continuous_update=True, figsize=(8.0, 6.5)):
+                 continuous_update=True, figsize=(5.6, 4.1), sliders=None, band="auto", spread=0.2):
         import ipywidgets as W
 
-        if controller_cls not in SPECS:
-            raise ValueError(f"controller_cls must be one of {[c.__name__ for c in SPECS]}; got {controller_cls!r}")
+        if not (isinstance(controller_cls, type) and issubclass(controller_cls, Controller)):
+            raise TypeError(f"controller_cls must be a uuvlib.Controller subclass (PID, Backstepping, ... or your "
+                            f"own); got {controller_cls!r}")
+        spec = _lookup(SPECS, controller_cls)
+        if sliders is not None:
+            sliders = tuple(sliders)
+            if not sliders or not all(isinstance(s, Slider) for s in sliders):
+                raise TypeError("sliders must be a non-empty sequence of uuvlib.widgets.Slider(name, label, min, "
+                                f"max, step, default); got {sliders!r}")
+            self.gain_specs, self._to_kwargs = sliders, _identity
+        elif spec is not None:
+            self.gain_specs, self._to_kwargs = spec
+        else:
+            raise TypeError(f"{controller_cls.__name__} has no sliders of its own: pass sliders=(uv.widgets.Slider("
+                            f"'kp', 'k_p [N/m]', 0, 120, 1, 40), ...), one per constructor keyword; built-in "
+                            f"classes with sliders: {[c.__name__ for c in SPECS]}")
+        if model is not None and not isinstance(model, VehicleParams):
+            raise TypeError(f"model must be a uuvlib.VehicleParams (what the controller believes), e.g. "
+                            f"uv.VehicleParams(m=12.0); got {type(model).__name__}")
+        if model is not None and model.is_batch:
+            raise ValueError(f"model must be a single vehicle (scalar VehicleParams); got a batch of n={model.n}")
+        if band not in (True, False, "auto"):
+            raise ValueError(f"band must be True, False or 'auto'; got {band!r}")
+        names = [s.name for s in self.gain_specs]
+        clash = sorted(set(names) & {s.name for s in PLANT_SLIDERS}) or sorted({n for n in names if names.count(n) > 1})
+        if clash:
+            raise ValueError(f"sliders: names must be unique and not among the plant sliders' "
+                             f"{[s.name for s in PLANT_SLIDERS]}; got {clash}")
         self.controller_cls = controller_cls
-        self.gain_specs, self._to_kwargs = SPECS[controller_cls]
         self.t_final, self.Ts = t_final, Ts
         self.model = VehicleParams() if model is None else model
+        self.model.corners(spread)          # checks spread
+        self.spread = float(spread)
         self.fixed = dict(fixed or {})
         self.sliders = {s.name: make_slider(s, continuous_update) for s in self.gain_specs + PLANT_SLIDERS}
-        self.figure = StepFigure(panels or DEFAULT_PANELS[controller_cls], figsize=figsize,
-                                 title=controller_cls.name)
-        self.readout = W.HTML()
+        default_panels = _lookup(DEFAULT_PANELS, controller_cls) or ("p", "v", "thrust")
+        self.figure = StepFigure(panels or default_panels, figsize=figsize)
+        self.readout = W.HTML(layout=W.Layout(width="100%"))
+        self.readout.add_class("uuv-readout")
         self.result = None
+        self.band_result = None
         self.error = None
+        self.band_error = None
         self.n_updates = 0
+        self.timings = []
+        on = band is True
+        if band == "auto" and spec is not None and sliders is None:
+            on = self._band_cost_ms() <= BAND_BUDGET_MS
+        self.band_toggle = W.Checkbox(value=on, indent=False, layout=W.Layout(width="100%"),
+                                      description=f"uncertainty band: 16 corners, ±{100 * self.spread:g} % box")
         for s in self.sliders.values():
             s.observe(self._on_change, names="value")
-        gains = W.VBox([self.sliders[s.name] for s in self.gain_specs])
-        plant = W.VBox([self.sliders[s.name] for s in PLANT_SLIDERS])
+        self.band_toggle.observe(self._on_change, names="value")
+        self.widget = self._layout(W, figsize)
+        self.refresh()
+
+    # -- layout
+    def _layout(self, W, figsize):
         canvas = self.figure.fig.canvas
-        if isinstance(canvas, W.DOMWidget):
+        if isinstance(canvas, W.DOMWidget):     # ipympl: no "Figure N" header, no toolbar, no resize handle
             self._out = None
+            for trait, value in (("header_visible", False), ("toolbar_visible", False),
+                                 ("footer_visible", False), ("resizable", False)):
+                if canvas.has_trait(trait):
+                    setattr(canvas, trait, value)
             view = canvas
         else:   # not the ipympl backend: redraw into an Output area
             self._out = W.Output()
             view = self._out
-        self.widget = W.VBox([W.HBox([gains, plant]), view, self.readout])
-        self.refresh()
+        view.add_class("uuv-figure")
+        folded_title, folded = (FOLDED.get(self.controller_cls) or ("", ()))
+        folded = [n for n in folded if n in self.sliders and n in {s.name for s in self.gain_specs}]
+        gains = W.VBox([self.sliders[s.name] for s in self.gain_specs if s.name not in folded])
+        sections = [W.VBox([self.sliders[n] for n in folded])] if folded else []
+        titles = [folded_title] if folded else []
+        sections.append(W.VBox([self.sliders[s.name] for s in PLANT_SLIDERS]))
+        titles.append("true vehicle, current, T_max, step")
+        fold = W.Accordion(children=sections, selected_index=None, layout=W.Layout(width="100%"))
+        for i, t in enumerate(titles):
+            fold.set_title(i, t)
+        self.accordion = fold
+        controls = W.VBox([gains, fold, self.band_toggle], layout=W.Layout(width="100%"))
+        controls.add_class("uuv-controls")
+        dpi = self.figure.fig.dpi
+        fig_w = int(round(figsize[0] * dpi))
+        css = W.HTML(_CSS.format(cw=CONTROLS_WIDTH, wide=CONTROLS_WIDTH + 14 + fig_w + 8,
+                                 narrow=CONTROLS_WIDTH + 14 + 280),
+                     layout=W.Layout(height="0px", margin="0", padding="0", overflow="hidden"))
+        grid = W.Box([controls, self.readout, view], layout=W.Layout(width="100%"))
+        grid.add_class("uuv-grid")
+        root = W.VBox([css, grid], layout=W.Layout(width="100%"))
+        root.add_class("uuv-explorer")
+        return root
 
-    # pure part: slider values -> (controller, plant, reference)
+    def _band_cost_ms(self):
+        """Estimated cost of the band's runs (ms): 16 corners for 2 s of simulated time, scaled to t_final."""
+        ctrl, plant, step = self.build(self.values_default())
+        short = min(self.t_final, 2.0)
+        corners = self.model.replace(v_c=plant.v_c, T_max=plant.T_max).corners(self.spread)
+        best = np.inf
+        for _ in range(2):              # the first may compile
+            t0 = time.perf_counter()
+            try:
+                simulate(ctrl, corners, reference=step, t_final=short)
+            except Exception:           # noqa: BLE001 - no band for a controller that cannot run a batch
+                return np.inf
+            best = min(best, time.perf_counter() - t0)
+        return best * 1e3 * self.t_final / short
+
+    # -- pure part: slider values -> (controller, plant, reference)
     def values(self) -> dict:
         """Current slider values (log sliders give the value, not the exponent)."""
         return {k: float(s.value) for k, s in self.sliders.items()}
+
+    def values_default(self) -> dict:
+        return {s.name: (10 ** s.default if s.log else s.default) for s in self.gain_specs + PLANT_SLIDERS}
 
     def build(self, values=None):
         """``(controller, plant, step)`` for the slider ``values`` (default: the current ones)."""
@@ -189,27 +357,75 @@ class StepExplorer:
                              v_c=v["v_c"], T_max=v["T_max"])
         return ctrl, plant, v["step"]
 
+    def corners(self, values=None) -> VehicleParams:
+        """The band's vehicles: the 16 corners of the box around ``model``, with the sliders' true v_c and T_max."""
+        v = self.values() if values is None else values
+        return self.model.replace(v_c=v["v_c"], T_max=v["T_max"]).corners(self.spread)
+
     def run(self, values=None):
         ctrl, plant, step = self.build(values)
         return simulate(ctrl, plant, reference=step, t_final=self.t_final)
 
+    def run_band(self, values=None):
+        """One batch ``simulate`` of the corners (arrays (16, k)) with the sliders' controller."""
+        ctrl, _, step = self.build(values)
+        return simulate(ctrl, self.corners(values), reference=step, t_final=self.t_final)
+
     def refresh(self):
         """Re-simulate with the current values and update the figure and readout."""
         self.n_updates += 1
+        t0 = time.perf_counter()
         try:
             res = self.run()
         except (ValueError, TypeError, SimulationDiverged) as exc:
-            self.result, self.error = None, str(exc)
-            self.readout.value = f"<span style='color:#b00'>⚠ {html.escape(str(exc))}</span>"
+            self.result, self.band_result, self.error = None, None, str(exc)
+            self.readout.value = f"<span class='uuv-bad'>⚠ {html.escape(str(exc))}</span>"
             return
+        t1 = time.perf_counter()
         self.result, self.error = res, None
-        self.figure.update(res)
-        self.readout.value = f"<code>{res.metrics().summary()}</code>"
+        self.band_result, self.band_error = None, None
+        if self.band_toggle.value:
+            try:
+                self.band_result = self.run_band()
+            except SimulationDiverged as exc:
+                self.band_error = f"a corner diverged: {exc}"
+            except Exception as exc:    # noqa: BLE001 - e.g. a student's controller that takes only floats
+                self.band_error = f"the band needs a controller that runs a batch of vehicles ({exc})"
+        t2 = time.perf_counter()
+        self.figure.update(res, band=self.band_result)
+        self.readout.value = self.readout_html()
+        t3 = time.perf_counter()
+        self.timings.append({"run": 1e3 * (t1 - t0), "band": 1e3 * (t2 - t1), "plot": 1e3 * (t3 - t2),
+                             "total": 1e3 * (t3 - t0)})
         if self._out is not None:
             from IPython.display import display
             self._out.clear_output(wait=True)
             with self._out:
                 display(self.figure.fig)
+
+    # -- the readout
+    def readout_html(self) -> str:
+        """The readout table for the last run (and the band's worst case)."""
+        m = self.result.metrics()
+        band = self.band_result.metrics() if self.band_result is not None else None
+        rows = [("end", _end_state(m), _band_end(band)),
+                ("rise (10–90 %)", _fmt(m.rise_time, "s"), _worst(band, "rise_time", "s", "max")),
+                ("overshoot", _overshoot(m), _worst(band, "overshoot", "%", "max", nd=1)),
+                ("final error", _final_error(m), _worst_offset(band)),
+                ("peak |T|", _fmt(m.peak_thrust, "N", 1), _worst(band, "peak_thrust", "N", "max", nd=1)),
+                ("at T_max", _fmt(m.saturated_time, "s"), _worst(band, "saturated_time", "s", "max"))]
+        head = "<th></th><th>this vehicle</th>"
+        if band is not None:
+            head += f"<th>worst of {len(band.settled)} corners</th>"
+        body = "".join(f"<tr><th>{html.escape(k)}</th><td>{a}</td>" + (f"<td>{b}</td>" if band is not None else "")
+                       + "</tr>" for k, a, b in rows)
+        note = ""
+        if self.band_error:
+            note = f"<div class='uuv-note uuv-bad'>band off: {html.escape(self.band_error[:300])}</div>"
+        elif band is not None:
+            note = ("<div class='uuv-note'>shaded: min–max over the corners of the "
+                    f"±{100 * self.spread:g} % box around the belief; line: this vehicle</div>")
+        return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>{note}"
 
     def _on_change(self, change):
         self.refresh()
@@ -217,3 +433,83 @@ class StepExplorer:
     def _ipython_display_(self):
         from IPython.display import display
         display(self.widget)
+
+
+# -- readout cells (no negative zeros, "—" for undefined, "not settled" when it did not)
+def _num(x, spec):
+    from .metrics import _num as num
+    return num(x, spec)
+
+
+def _fmt(x, unit, nd=2):
+    x = float(x)
+    if not np.isfinite(x):
+        return "—"
+    return f"{_num(x, f'.{nd}f')} {unit}"
+
+
+def _end_state(m):
+    if m.state == "settled":
+        return f"settled in {_fmt(m.settling_time, 's')}"
+    if m.state == "offset":
+        return "<span class='uuv-bad'>not settled: offset</span>"
+    if m.state == "limit cycle":
+        return f"<span class='uuv-bad'>limit cycle (p-p {m.peak_to_peak:.3g} m)</span>"
+    return f"<span class='uuv-bad'>not settled (p-p {m.peak_to_peak:.3g} m)</span>"
+
+
+def _overshoot(m):
+    if m.state == "offset":
+        return f"{_fmt(m.overshoot, '%', 1)} past its offset"
+    return _fmt(m.overshoot, "%", 1) if np.isfinite(m.overshoot) else "— (not settled)"
+
+
+def _final_error(m):
+    if m.state in ("settled", "offset"):
+        e = _fmt(m.steady_state_error, "m", 3)
+        return e if m.state == "settled" else f"<span class='uuv-bad'>offset {e}</span>"
+    return "— (still moving)"
+
+
+def _band_end(b):
+    if b is None:
+        return ""
+    n = len(b.settled)
+    counts = {s: int(np.sum(b.state == s)) for s in ("settled", "offset", "limit cycle", "moving")}
+    parts = [f"{counts['settled']}/{n} settled"]
+    if counts["settled"]:
+        parts[0] += f" (by {_fmt(np.max(b.settling_time[b.settled]), 's')})"
+    if counts["offset"]:
+        parts.append(f"{counts['offset']} offset")
+    if counts["limit cycle"]:
+        parts.append(f"{counts['limit cycle']} limit cycle (p-p ≤ {np.max(b.peak_to_peak[b.state == 'limit cycle']):.3g} m)")
+    if counts["moving"]:
+        parts.append(f"{counts['moving']} still moving")
+    text = "; ".join(parts)
+    return text if counts["settled"] == n else f"<span class='uuv-bad'>{text}</span>"
+
+
+def _worst(b, field, unit, how, nd=2):
+    if b is None:
+        return ""
+    x = np.asarray(getattr(b, field), dtype=float)
+    x = x[np.isfinite(x)]
+    if field == "overshoot" and x.size < len(b.settled):
+        missing = len(b.settled) - x.size
+        return (_fmt(np.max(x), unit, nd) + f" ({missing} not settled)") if x.size else "— (none settled)"
+    return _fmt(np.max(x), unit, nd) if x.size else "—"
+
+
+def _worst_offset(b):
+    if b is None:
+        return ""
+    e = np.asarray(b.steady_state_error, dtype=float)
+    fin = np.isfinite(e)
+    if not fin.any():
+        return "— (none at rest)"
+    worst = e[fin][np.argmax(np.abs(e[fin]))]
+    text = f"|e| ≤ {_num(abs(worst), '.3f')} m"
+    return text + (f" ({int((~fin).sum())} moving)" if (~fin).any() else "")
+
+
+__all__ = ["Slider", "SPECS", "PLANT_SLIDERS", "DEFAULT_PANELS", "StepExplorer", "make_slider"]
