@@ -145,14 +145,14 @@ def tried():
 
 @pytest.mark.parametrize("C", uv.CONTROLLERS, ids=lambda c: c.__name__)
 def test_no_slider_combination_escapes(C, tried, monkeypatch):
-    ex = W.StepExplorer(C, t_final=T_FINAL.get(C, 30.0))
+    ex = W.StepExplorer(C, t_final=T_FINAL.get(C, 30.0), band=False)
     canvas = ex.figure.fig.canvas
     real_draw = canvas.draw
     draws = []
     # rasterizing costs 0.05-0.3 s on a loaded CI machine: every combination goes
-    # through set_data/relim/autoscale and draw_idle is counted; the Agg raster runs for
+    # through set_data and the rescaling, and the frame is counted; the Agg raster runs for
     # the uniform corners (all gains at their lower or all at their upper stops)
-    monkeypatch.setattr(canvas, "draw_idle", lambda *a, **k: draws.append(1))
+    monkeypatch.setattr(ex.figure, "redraw", lambda *a, **k: draws.append(1))
     defaults = ex.values()
     combos = combinations(ex, C)
     errors = []
@@ -167,7 +167,7 @@ def test_no_slider_combination_escapes(C, tried, monkeypatch):
         else:
             assert_good_result(pure, label)
         # the widget path: sliders set, one refresh
-        n_before, d_before = ex.n_updates, len(draws) + ex.figure.n_blits
+        n_before, d_before = ex.n_updates, len(draws)
         with quiet():
             set_sliders(ex, vals)
         assert ex.n_updates == n_before + 1, label
@@ -177,7 +177,7 @@ def test_no_slider_combination_escapes(C, tried, monkeypatch):
             assert_good_result(res, label)
             np.testing.assert_array_equal(res.p, pure.p)          # the same pure function
             np.testing.assert_array_equal(ex.figure.lines["p"][0].get_ydata(), res.p)
-            assert len(draws) + ex.figure.n_blits == d_before + 1, label   # one full draw or one blit
+            assert len(draws) == d_before + 1, label                  # one frame per update
             assert "rise" in ex.readout.value and "⚠" not in ex.readout.value, (label, ex.readout.value)
         else:
             assert pure is None, (label, ex.error)
@@ -202,8 +202,8 @@ def test_no_slider_combination_escapes(C, tried, monkeypatch):
 @pytest.mark.parametrize("C", uv.CONTROLLERS, ids=lambda c: c.__name__)
 def test_error_is_shown_and_the_explorer_recovers(C, monkeypatch):
     """An illegal value (the T_max slider widened to 0) shows a message naming T_max; the next legal change works."""
-    ex = W.StepExplorer(C, t_final=T_FINAL.get(C, 30.0))
-    monkeypatch.setattr(ex.figure.fig.canvas, "draw_idle", lambda *a, **k: None)
+    ex = W.StepExplorer(C, t_final=T_FINAL.get(C, 30.0), band=False)
+    monkeypatch.setattr(ex.figure, "redraw", lambda *a, **k: None)
     good_p = np.array(ex.figure.lines["p"][0].get_ydata())
     s = ex.sliders["T_max"]
     with quiet():
