@@ -150,12 +150,13 @@ def _law(kind, g, s, p, v, r, sig):
 
 
 @njit
-def run_vehicles(kind, g, S, plant, x0, r, noise, substeps, Ts, record_every, P, Vv, T_out, SIG, PM, VM):
+def run_vehicles(kind, g, S, plant, x0, r, noise, sigma, substeps, Ts, record_every, P, Vv, T_out, SIG, PM, VM):
     """Simulate ``n`` vehicles, one after the other, with the same law and constants.
 
     ``S``: (n, state) controller memory, updated in place; ``plant``: (n, 6) rows
     ``(m, mu1, mu2, alpha, T_max, v_c)``; ``x0``: (n, 2); ``r``: (N+1,) reference samples;
-    ``noise``: (n, 2, N+1) measurement noise or an empty array.  Outputs, written in place:
+    ``noise``: (n, 2, N+1) standard normal draws (or an empty array: no noise), scaled by
+    ``sigma = (sigma_p, sigma_v)``.  Outputs, written in place:
     ``P, Vv, T_out, PM, VM``: (n, K); ``SIG``: (n, K, signals).  Returns, per vehicle, the sample
     index at which the state became non-finite (or ``|v| > 1e6`` m/s), or -1.
     """
@@ -174,8 +175,8 @@ def run_vehicles(kind, g, S, plant, x0, r, noise, substeps, Ts, record_every, P,
             # what the controller reads: the state plus the sensor noise
             pm, vm = p, v
             if noisy:
-                pm = p + noise[i, 0, k]
-                vm = v + noise[i, 1, k]
+                pm = p + sigma[0] * noise[i, 0, k]
+                vm = v + sigma[1] * noise[i, 1, k]
             # the plant saturates thrust at its own T_max
             T = _sat(_law(kind, g, s, pm, vm, r[k], sig), T_max)
             if k % record_every == 0 or k == N:
@@ -200,7 +201,7 @@ def run_vehicles(kind, g, S, plant, x0, r, noise, substeps, Ts, record_every, P,
 _rk4_py = getattr(rk4_step, "py_func", rk4_step)
 
 
-def _run_python(controller, plant_rows, x0, r, noise, substeps, Ts, record_every, batch):
+def _run_python(controller, plant_rows, x0, r, noise, sigma, substeps, Ts, record_every, batch):
     """The loop of :func:`run_vehicles` in Python, calling ``controller.update`` (vectorized over a batch)."""
     N = r.shape[0] - 1
     h = Ts / substeps
@@ -218,8 +219,8 @@ def _run_python(controller, plant_rows, x0, r, noise, substeps, Ts, record_every
         for k in range(N + 1):
             pm, vm = p, v
             if noise is not None:
-                pm = p + (noise[:, 0, k] if batch else noise[0, 0, k])
-                vm = v + (noise[:, 1, k] if batch else noise[0, 1, k])
+                pm = p + sigma[0] * (noise[:, 0, k] if batch else noise[0, 0, k])
+                vm = v + sigma[1] * (noise[:, 1, k] if batch else noise[0, 1, k])
             T = _check_thrust(update((pm, vm), float(r[k])), controller, batch)
             T = np.minimum(np.maximum(T, -T_max), T_max) if batch else _sat(T, T_max)
             if k % record_every == 0 or k == N:
@@ -273,6 +274,8 @@ def _check_protocol(controller):
 # Noise
 # ---------------------------------------------------------------------------
 _NOISE_CACHE: dict = {}
+_NO_NOISE = np.empty((0, 2, 0))
+_NO_NOISE.setflags(write=False)      # read-only like the cached draws: one compiled signature
 
 
 def _standard_noise(seed, n, N):
@@ -384,20 +387,21 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
     X0 = np.stack([np.broadcast_to(p0, (nv,)), np.broadcast_to(v0, (nv,))], axis=1).astype(float)
     if substeps is None:
         substeps = _auto_substeps(plant, Ts, float(np.max(np.abs(v0))))
-    noise_arr = None
+    noise_arr = None        # standard normal draws; the loop scales them by sigma
     if sigma is not None and (sigma[0] > 0.0 or sigma[1] > 0.0):
-        noise_arr = _standard_noise(seed, nv, N) * np.array(sigma)[None, :, None]
+        noise_arr = _standard_noise(seed, nv, N)
+    sig_arr = np.array(sigma if sigma is not None else (0.0, 0.0))
 
     controller.reset()
     if builtin:
-        out = _run_compiled(controller, plant_rows, X0, r_all, noise_arr, int(substeps), Ts, int(record_every),
-                            keep.size, batch)
+        out = _run_compiled(controller, plant_rows, X0, r_all, noise_arr, sig_arr, int(substeps), Ts,
+                            int(record_every), keep.size, batch)
         status = out.pop("status")
         bad = np.flatnonzero(status >= 0)
         failure = (int(status[bad[0]]), bad) if bad.size else None
         signals = out.pop("signals")
     else:
-        res, failure = _run_python(controller, plant_rows, X0, r_all, noise_arr, int(substeps), Ts,
+        res, failure = _run_python(controller, plant_rows, X0, r_all, noise_arr, sig_arr, int(substeps), Ts,
                                    int(record_every), batch)
         if failure is None:
             out, signals = res
@@ -414,15 +418,15 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
                      controller=controller, plant=plant, x0=(p0, v0), p_meas=PM, v_meas=VM, noise=sigma)
 
 
-def _run_compiled(ctrl, plant_rows, X0, r_all, noise_arr, substeps, Ts, record_every, K, batch):
+def _run_compiled(ctrl, plant_rows, X0, r_all, noise_arr, sigma, substeps, Ts, record_every, K, batch):
     nv = plant_rows.shape[0]
     ns = ctrl._n_signals
     S = np.repeat(ctrl._s[None, :], nv, axis=0)
     P, Vv, Th, PM, VM = (np.empty((nv, K)) for _ in range(5))
     SIG = np.empty((nv, K, ns))
-    noise = np.empty((0, 2, 0)) if noise_arr is None else np.ascontiguousarray(noise_arr)
-    status = run_vehicles(LAWS.index(type(ctrl)._law), ctrl._g, S, plant_rows, X0, r_all, noise, substeps, Ts,
-                          record_every, P, Vv, Th, SIG, PM, VM)
+    noise = _NO_NOISE if noise_arr is None else noise_arr
+    status = run_vehicles(LAWS.index(type(ctrl)._law), ctrl._g, S, plant_rows, X0, r_all, noise, sigma, substeps,
+                          Ts, record_every, P, Vv, Th, SIG, PM, VM)
     # the controller keeps its memory at the end of the run (as after calling update() in a loop)
     if batch:
         ctrl._S = S
