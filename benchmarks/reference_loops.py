@@ -309,6 +309,8 @@ def _mrac_step(c):
     K = np.asarray(d.K, dtype=float)
     PinvB = np.linalg.solve(d.P_nu, d.B).ravel()
     G, tmax, eps, Tm, Ts, hedge = c.Gamma, c.theta_max, c.eps, c.model.T_max, c.Ts, c.hedge
+    # normalized gradient: divide by 1 + c_n Phi^T Gamma Phi, c_n = normalize Ts kappa; sigma-modification
+    c_n, sigma_mod = c.normalize * Ts * c.kappa, c.sigma_mod
     # z_k = Phi z_{k-1} + (G1 - G2) w_{k-1} + G2 w_k + G1_dT dT_{k-1},  w = (y_c, x_I, p, v)
     Phi, G1, G2 = _reference_model_steps(c.b, tuple(c.Q.ravel().tolist()), c.R, c.nu, Ts)
     Gw0, Gw1, GdT = (G1 - G2)[:, :4], G2[:, :4], G1[:, 4]
@@ -326,7 +328,7 @@ def _mrac_step(c):
         Tu = u_lqr - th @ Phi_x
         T = _sat(Tu, Tm)
         e = x - xr
-        y = (G @ Phi_x) * (e @ PinvB)
+        y = (G @ Phi_x) * (e @ PinvB) / (1.0 + c_n * Phi_x @ G @ Phi_x) - sigma_mod * th
         # Proj, equations (11)-(12) ("derived"), Euler step, clip
         f = ((1.0 + eps) * th * th - tmax * tmax) / (eps * tmax * tmax)
         y = np.where((f > 0.0) & (y * th > 0.0), (1.0 - f) * y, y)

@@ -21,6 +21,22 @@ TS = 0.01
 TRUTH = uv.VehicleParams(v_c=0.5).perturbed(0.2, seed=1)
 
 
+def _rounding_envelope(ctrl, step, delta=1e-12):
+    """How far the loop itself moves (max |dp|, |dv|, |dT|) when its initial position moves by ``delta`` m.
+
+    Two implementations of the same arithmetic differ by rounding (about 1e-16 relative per
+    operation, a few hundred operations per sample); the closed loop then carries such a
+    difference along as it carries any small perturbation of its state.  A perturbation of
+    1e-12 m, some 1e4 times one sample's rounding, traced through the real loop, bounds what
+    rounding can do; the tolerances below are 10 times that envelope (plus a floor of 1e-12),
+    so they follow the loop's own sensitivity (MRAC's high adaptation gains, saturation
+    switching) instead of one machine's rounding.
+    """
+    a = uv.simulate(ctrl, TRUTH, step, t_final=20.0, substeps=1)
+    b = uv.simulate(ctrl, TRUTH, step, t_final=20.0, substeps=1, x0=(delta, 0.0))
+    return tuple(float(np.max(np.abs(x - y))) for x, y in ((a.p, b.p), (a.v, b.v), (a.thrust, b.thrust)))
+
+
 @pytest.mark.parametrize("C", uv.CONTROLLERS, ids=lambda C: C.__name__)
 @pytest.mark.parametrize("step", [1.0, 20.0], ids=["1m", "20m-saturating"])
 def test_sampled_nlsys_reproduces_uuvlib_samples(C, step):
@@ -28,9 +44,12 @@ def test_sampled_nlsys_reproduces_uuvlib_samples(C, step):
     res = uv.simulate(ctrl, TRUTH, step, t_final=20.0, substeps=1)
     out = rl.run_sampled(rl.sampled_loop(ctrl, TRUTH, substeps=1), res.t, step)
     p, v, T = out.outputs
-    assert np.max(np.abs(p - res.p)) < 1e-9 * max(1.0, step)
-    assert np.max(np.abs(v - res.v)) < 1e-9
-    assert np.max(np.abs(T - res.thrust)) < 1e-7
+    env_p, env_v, env_T = _rounding_envelope(ctrl, step)
+    assert np.max(np.abs(p - res.p)) <= 10 * env_p + 1e-12 * max(1.0, step)
+    assert np.max(np.abs(v - res.v)) <= 10 * env_v + 1e-12
+    assert np.max(np.abs(T - res.thrust)) <= 10 * env_T + 1e-12
+    # the envelope is a rounding-level quantity, not a loose bound that would hide a real difference
+    assert env_p < 1e-8 * max(1.0, step) and env_T < 1e-5
     if step == 20.0:      # the hard case really saturates, so anti-windup and hedging were exercised
         assert np.mean(np.abs(res.thrust) >= TRUTH.T_max - 1e-9) > 0.1
 
