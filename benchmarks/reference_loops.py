@@ -48,6 +48,10 @@ import control as ct
 import numpy as np
 
 import uuvlib as uv
+from uuvlib._jit import on_arrays
+from uuvlib.plant import f as _plant_f
+
+plant_f = on_arrays(_plant_f)     # the plain-Python plant: the baseline pays no call into compiled code
 
 __all__ = ["sampled_loop", "closed_loop", "interconnected_loop", "run", "run_sampled", "PLANT_STATES"]
 
@@ -196,9 +200,8 @@ def _plant_rhs(truth):
                                   float(truth.v_c), float(truth.T_max))
 
     def f(p, v, T):
-        T = _sat(T, Tm)
-        av = abs(v)
-        return v + vc, (alpha * T - mu1 * v * av - mu2 * v * av ** 3) / m
+        # the plant of uuvlib, written once (uuvlib.plant.f), with the thrust saturated
+        return plant_f(p, v, _sat(T, Tm), m, mu1, mu2, alpha, vc)
 
     return f
 

@@ -27,3 +27,9 @@ def njit(fn):
     if _numba is None:
         return fn
     return _numba.njit(cache=True, nogil=True)(fn)
+
+
+def on_arrays(fn):
+    """The plain-Python source of a compiled function: written with arithmetic and ``abs`` only,
+    it also runs on numpy arrays (element-wise, broadcasting), e.g. the drag of a batch."""
+    return getattr(fn, "py_func", fn)

@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _validate as V
-from ._jit import njit
+from ._jit import njit, on_arrays
 from .params import VehicleParams
 from .plant import drag
 from .plant import sat as _sat
@@ -44,10 +44,15 @@ PDOT = ("model", "measured")
 
 
 def sat(u, limit):
-    """Saturate ``u`` to ``[-limit, limit]`` (floats stay floats; arrays element-wise)."""
+    """Saturate ``u`` to ``[-limit, limit]`` (floats stay floats; arrays element-wise).
+
+    ``limit`` must be >= 0: a negative limit is no saturation interval.
+    """
+    if np.any(np.asarray(limit) < 0):
+        raise ValueError(f"limit must be >= 0 (saturate to [-limit, limit]); got {limit!r}")
     if np.ndim(u) == 0 and np.ndim(limit) == 0:
         return _sat(float(u), float(limit))
-    return np.minimum(np.maximum(u, -limit), limit)
+    return np.vectorize(_sat, otypes=[float])(u, limit)
 
 
 class Controller:
@@ -516,6 +521,14 @@ class FeedbackLinearization(Controller):
 # Section 5: sliding mode
 # ---------------------------------------------------------------------------
 @njit
+def sliding_mode_rho(v, k_s, m_max, mu1_max, mu2_max, v_c_max, alpha_min):
+    """``rho(x)`` (N) of section 5, the bound the switching gain must dominate."""
+    av = abs(v)
+    # rho(x) = 1/alpha_min (mu1 v^2 + mu2 v^4 + k_s m_max (|v| + v_c,max))
+    return (mu1_max * av * av + mu2_max * av * av * av * av + k_s * m_max * (av + v_c_max)) / alpha_min
+
+
+@njit
 def sliding_mode_law(g, s, p, v, r, sig):
     """Sliding mode of section 5 with the boundary layer.  ``g = (k_s, beta0, m_max, mu1_max, mu2_max,
     v_c, alpha_min, T_max, measured, beta, gain2, eps, v_c_max)``; ``sig = (s, rho, pdot)``."""
@@ -526,9 +539,7 @@ def sliding_mode_law(g, s, p, v, r, sig):
     pd = _pdot(g, s, p, v, 8)
     # s = e' + k_s e = v + v_c + k_s e
     s_ = pd + k_s * e
-    av = abs(v)
-    # rho(x) = 1/alpha_min (mu1 v^2 + mu2 v^4 + k_s m_max (|v| + v_c,max))
-    rho_x = (mu1_max * av * av + mu2_max * av * av * av * av + k_s * m_max * (av + v_c_max)) / alpha_min
+    rho_x = sliding_mode_rho(v, k_s, m_max, mu1_max, mu2_max, v_c_max, alpha_min)
     # T = -(rho(x) + beta0) sat(s/eps)
     T_unsat = -(rho_x + beta0) * _sat(s_ / eps, 1.0)
     sig[0] = s_
@@ -609,8 +620,8 @@ class SlidingMode(Controller):
 
     def rho_of(self, v):
         """``rho`` (N) at velocity ``v`` (m/s)."""
-        av = np.abs(v)
-        return (self.mu1_max * av ** 2 + self.mu2_max * av ** 4 + self.k_s * self.m_max * (av + self.v_c_max)) / self.alpha_min
+        return on_arrays(sliding_mode_rho)(np.asarray(v, dtype=float), self.k_s, self.m_max, self.mu1_max,
+                                           self.mu2_max, self.v_c_max, self.alpha_min)
 
     def steady_state_error(self, truth):
         """Predicted equilibrium error (m) inside the boundary layer; NaN where it does not hold.

@@ -99,10 +99,10 @@ class VehicleParams:
         return self.alpha / self.m
 
     def drag(self, v):
-        """Drag force ``mu1 v|v| + mu2 v|v|^3`` in N at relative velocity ``v`` (m/s)."""
-        av = np.abs(v)
-        # mu1 v|v| + mu2 v|v|^3
-        return self.mu1 * v * av + self.mu2 * v * av ** 3
+        """Drag force ``mu1 v|v| + mu2 v|v|^3`` in N at relative velocity ``v`` (m/s) (:func:`uuvlib.plant.drag`)."""
+        from ._jit import on_arrays
+        from .plant import drag
+        return on_arrays(drag)(np.asarray(v, dtype=float), self.mu1, self.mu2)
 
     def equilibrium_thrust(self, v_c=None):
         """Thrust (N) that holds station, ``p' = 0``, against the current ``v_c``.
