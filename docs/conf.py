@@ -10,7 +10,11 @@ package into ``_static/mathjax`` and no widget JavaScript is loaded.
 from __future__ import annotations
 
 import shutil
+import sys
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from book_ext import jupyterlab_heading_id  # noqa: E402 - importable, so Sphinx can pickle it
 
 project = "uuvlib — nonlinear control of an underwater vehicle"
 author = "uuvlib contributors (course companion to R. W. Beard's notes)"
@@ -27,11 +31,15 @@ exclude_patterns = ["_build", "**/.ipynb_checkpoints", "**/.jupyter_cache"]
 
 # --- MyST / MyST-NB
 myst_enable_extensions = ["dollarmath", "amsmath"]
-myst_heading_anchors = 3          # "## E17" in ERRATA.md gets the anchor #e17 the chapters link to
+myst_heading_anchors = 3
+
+
+# "## E17" -> id "E17", as JupyterLab makes it, so that ../ERRATA.md#E17 scrolls to the entry in both
+myst_heading_slug_func = jupyterlab_heading_id
 nb_execution_mode = "off"         # build.py executed the notebooks (with a static backend), once
 nb_ipywidgets_js = {}             # no widget JavaScript from a CDN (build.py replaced widget views)
 nb_merge_streams = True
-suppress_warnings = ["mystnb.unknown_mime_type"]
+suppress_warnings = ["mystnb.unknown_mime_type", "config.cache"]
 
 # --- autodoc
 autodoc_member_order = "bysource"

@@ -16,9 +16,11 @@ from __future__ import annotations
 
 import importlib.util
 
-#: The importable modules each extra brings (pyproject.toml [project.optional-dependencies]).
+#: The importable modules each extra brings (pyproject.toml [project.optional-dependencies]) that
+#: code running in this interpreter needs. (``notebooks`` also brings JupyterLab, the front end, which
+#: may run from another environment than the kernel: it is not checked here.)
 EXTRAS = {
-    "notebooks": ("sympy", "ipywidgets", "ipympl", "jupyterlab"),
+    "notebooks": ("sympy", "ipywidgets", "ipympl"),
     "book": ("sphinx", "myst_nb", "sphinx_book_theme", "jupyter_server_mathjax"),
     "test": ("pytest", "nbval", "hypothesis", "playwright", "nbstripout"),
 }
