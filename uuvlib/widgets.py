@@ -226,6 +226,8 @@ class StepExplorer:
 
     def __init__(self, controller_cls, panels=None, t_final=30.0, Ts=0.01, model=None, fixed=None,
                  continuous_update=True, figsize=(5.6, 4.1), sliders=None, band="auto", spread=0.2):
+        from ._extras import require
+        require("notebooks", "ipywidgets")   # a missing ipywidgets: name the extra to install
         import ipywidgets as W
 
         if not (isinstance(controller_cls, type) and issubclass(controller_cls, Controller)):
