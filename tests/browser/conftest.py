@@ -66,6 +66,20 @@ def notebook_paths():
     return sorted(p for p in NOTEBOOK_DIR.glob("*.ipynb") if not p.name.startswith("."))
 
 
+#: pytest-timeout limit per browser test, s: a hung kernel or page fails that test with "Timeout" and
+#: the suite goes on (CI has 90 minutes for everything). A guard against hanging, not a performance
+#: assertion: a chapter takes 10-60 s here. A test may set its own ``@pytest.mark.timeout``.
+BROWSER_TEST_TIMEOUT = 300
+
+
+def pytest_collection_modifyitems(config, items):
+    if not config.pluginmanager.hasplugin("timeout"):
+        return
+    for item in items:
+        if item.get_closest_marker("browser") and item.get_closest_marker("timeout") is None:
+            item.add_marker(pytest.mark.timeout(BROWSER_TEST_TIMEOUT, method="signal"))
+
+
 def pytest_generate_tests(metafunc):
     if "notebook" in metafunc.fixturenames:
         metafunc.parametrize("notebook", notebook_paths(), ids=lambda p: p.stem)
@@ -165,7 +179,10 @@ def lab(chromium, tmp_path_factory):
            "--ServerApp.ip=127.0.0.1", f"--ServerApp.port={port}", "--ServerApp.port_retries=0",
            f"--ServerApp.root_dir={root}", f"--IdentityProvider.token={token}",
            "--LabApp.expose_app_in_browser=True",
-           "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate"]
+           "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate",
+           # the course's settings, as README's launch command gives them (jupyter/lab-settings: widget
+           # comms not on kernel subshells, no news); the command line above overrides its root_dir
+           f"--config={REPO / 'jupyter' / 'jupyter_lab_config.py'}"]
     log_path = base / "jupyterlab.log"
     log = open(log_path, "wb")
     # same process group as pytest, so that a CI timeout killing the group also stops the server

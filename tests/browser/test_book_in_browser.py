@@ -17,7 +17,8 @@ from urllib.parse import urldefrag, urljoin
 import pytest
 from test_book import CHAPTERS, built_book
 
-pytestmark = pytest.mark.browser
+# the first browser test to need the book builds it (executing the chapters): a longer hang guard
+pytestmark = [pytest.mark.browser, pytest.mark.timeout(900, method="signal")]
 
 MATHJAX_TIMEOUT_MS = 60_000   # a limit against hanging only
 
