@@ -90,3 +90,13 @@ def test_notes_box_30m_step_reaches_the_target_with_the_default_law():
     th = plain.signals["theta_hat"][:, 0]
     assert np.abs(np.diff(th)).max() > 3.0                   # Theta_u bound to bound in one sample
     assert abs(ours.e[-1]) < 1e-2
+
+
+def test_gamma_scale_limit_is_where_the_step_ratio_reaches_one():
+    c = uv.MRAC(NOM, normalize=0.0)
+    Phi = np.array([[300.0, 1.5, 2.5], [20.0, 0.5, 0.1]])
+    g = ma.gamma_scale_limit(c, Phi, 1.2)
+    scaled = uv.MRAC(NOM, normalize=0.0, Gamma=c.Gamma * g)
+    assert np.max(ma.step_ratio(scaled, Phi, 1.2)) == pytest.approx(1.0, rel=1e-9)
+    with pytest.raises(ValueError, match="last axis of length 3"):
+        ma.step_ratio(c, np.ones(2))

@@ -16,6 +16,10 @@ and ``g_k = e_k^T P_nu^-1 B ~ -kappa Lambda dTheta_{k-1}^T Phi`` with
 (``c`` = ``MRAC.normalize``).  Along ``Gamma Phi`` this is ``z^2 - z + a = 0``: stable iff
 ``a < 1`` (complex roots of modulus ``sqrt(a)`` for ``a > 1/4``), monotone iff ``a <= 1/4``.
 The one-sample delay is why the limit is 1 and not the 2 of a delay-free gradient step.
+
+For a Gamma slider: ``run_step_ratio(result).max()`` of the run on screen against
+``STEP_LIMIT`` says whether that run crossed the limit, and ``gamma_scale_limit(ctrl, Phi, Lam)``
+gives the factor on Gamma at which it would (``inf`` with the default normalization).
 """
 
 from __future__ import annotations
@@ -151,3 +155,45 @@ def tracking_scores(res, p_design, tail):
     dTdt = np.diff(res.thrust, axis=-1) / (res.t[1] - res.t[0])
     rms = np.sqrt(np.mean(dTdt[..., late[1:]] ** 2, axis=-1))
     return dev, rms
+
+
+def scalar_mrac(a, b, a_m, b_m, gamma, ell=0.0, reference=1.0, t_final=40.0, dt=1e-3):
+    """The classic first MRAC example, with an optional observer gain (chapter 6 warm-up).
+
+    Plant ``x' = a x + b u`` (``a`` unknown, sign of ``b`` known), reference model
+    ``x_m' = a_m x_m + b_m r + ell (x - x_m)`` (``ell = 0``: standard MRAC), control
+    ``u = k_x x + k_r r``, error ``e = x - x_m``, adaptive law
+    ``k_x' = -gamma x e sgn(b)``, ``k_r' = -gamma r e sgn(b)``.  The ideal gains
+    ``k_x* = (a_m - a)/b``, ``k_r* = b_m/b`` make the plant the reference model.
+    Integrated with forward Euler at ``dt`` (small against every time constant used).
+
+    Returns a dict of arrays ``t, x, x_m, e, u, k_x, k_r`` and the floats ``k_x_star``, ``k_r_star``.
+    """
+    for name, val in (("b", b), ("dt", dt), ("t_final", t_final)):
+        if not (np.isfinite(val) and val != 0.0):
+            raise ValueError(f"{name} must be a nonzero finite number; got {val!r}")
+    if not a_m < 0.0:
+        raise ValueError(f"a_m must be < 0 (a stable reference model); got {a_m!r}")
+    if not (gamma >= 0.0 and ell >= 0.0):
+        raise ValueError(f"gamma and ell must be >= 0; got {gamma!r}, {ell!r}")
+    n = int(round(t_final / dt))
+    t = np.arange(n + 1) * dt
+    r = np.array([reference(tk) for tk in t]) if callable(reference) else np.full(t.shape, float(reference))
+    out = {k: np.empty(n + 1) for k in ("x", "x_m", "e", "u", "k_x", "k_r")}
+    x = x_m = k_x = k_r = 0.0
+    sb = np.sign(b)
+    for k in range(n + 1):
+        e = x - x_m
+        u = k_x * x + k_r * r[k]
+        for key, val in (("x", x), ("x_m", x_m), ("e", e), ("u", u), ("k_x", k_x), ("k_r", k_r)):
+            out[key][k] = val
+        dx = a * x + b * u
+        dxm = a_m * x_m + b_m * r[k] + ell * e
+        dkx = -gamma * x * e * sb
+        dkr = -gamma * r[k] * e * sb
+        x, x_m, k_x, k_r = x + dt * dx, x_m + dt * dxm, k_x + dt * dkx, k_r + dt * dkr
+    out["t"] = t
+    out["r"] = r
+    out["k_x_star"] = (a_m - a) / b
+    out["k_r_star"] = b_m / b
+    return out
