@@ -90,3 +90,22 @@ def test_unmatched_current_leaves_a_constant_error_that_pins_an_estimate():
     th = res.signals["theta_hat"]
     assert np.any(np.abs(th[-1]) > 0.99 * c.theta_max)
     assert np.allclose(th[-1], th[6000], atol=1e-3 * c.theta_max.min())    # settled by 60 s
+
+
+def test_drag_only_adaptation_meets_the_noise_target_but_never_learns_theta_u(baseline):
+    """The conflict sits in the Theta_u channel: without it the target is met, with it the chattering returns."""
+    p_design, (lqr_dev0, _), (lqr_dev, lqr_rms) = baseline
+    scale = uv.MRAC(NOM).kappa / uv.MRAC(NOM, nu=0.3).kappa
+    test_truth = NOM.replace(m=12.0, mu1=30.0, alpha=0.64)
+    out = {}
+    for label, g_u in (("drag only", 1e-3), ("with Theta_u", 1e4)):
+        c = uv.MRAC(NOM, nu=0.3, Gamma=np.array([g_u, 3e7, 3e8]) * scale, sigma_mod=0.03)
+        _, (dev_n, rms_n) = _scores(c, p_design, noise=True)
+        _, (dev_c, _) = _scores(c, p_design, noise=False)
+        th = uv.simulate(c, test_truth, uv.square_wave(1.0, 20.0), t_final=200.0).signals["theta_hat"]
+        d = ma.normalized_distance(c, test_truth, th)
+        out[label] = (dev_c / lqr_dev0, dev_n / lqr_dev, rms_n / lqr_rms, d[-1] / d[0])
+    x, y, z, dist = out["drag only"]
+    assert x < 0.2 and y < 1.0 and z < 1.0 and dist > 0.5
+    x, y, z, dist = out["with Theta_u"]
+    assert dist < 0.3 and z > 1.3
