@@ -44,6 +44,7 @@ def test_prediction_is_finite_exactly_where_the_equilibrium_holds(C, v_c, step_s
     truth = LIGHT.replace(v_c=v_c)
     pred = an.steady_state_error(ctrl, truth)
     assert np.isfinite(pred) == locally_stable
+    assert np.isfinite(ctrl.steady_state_error(truth)) == locally_stable     # the controller's method too
     step = uv.simulate(ctrl, truth, 1.0, t_final=150.0)
     assert (_tail(step) < 1e-6) == step_settles
     if step_settles:                         # a run that settles settles where predicted
