@@ -38,8 +38,8 @@ def test_every_update_paints_exactly_what_a_full_draw_paints(C, band):
 def test_band_is_drawn_and_contains_the_corners():
     ex = _explorer(uv.PID, band=True, t_final=10.0)
     assert ex.band_result is not None and ex.band_result.p.shape[0] == 16
-    (coll,) = ex.figure.bands["p"]
-    verts = coll.get_paths()[0].vertices
+    (poly,) = ex.figure.bands["p"]
+    verts = poly.get_xy()
     assert verts[:, 1].max() == pytest.approx(ex.band_result.p.max())
     assert verts[:, 1].min() == pytest.approx(ex.band_result.p.min())
     ex.band_toggle.value = False
@@ -71,7 +71,7 @@ def test_bounds_do_not_set_the_scale():
 
 def test_x_ref_panel_holds_one_unit():
     ex = _explorer(uv.MRAC)
-    assert [ln.get_label() for ln in ex.figure.lines["x_ref"]] == ["p_ref", "p"]
+    assert [ln.get_label() for ln in ex.figure.lines["x_ref"]] == [r"$p_\mathrm{ref}$", "p"]
     assert ex.figure.axes["x_ref"].get_ylabel().endswith("[m]")
 
 

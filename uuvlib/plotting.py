@@ -21,14 +21,14 @@ PANELS = {
     "p": "p [m]",
     "v": "v [m/s]",
     "thrust": "T [N]",
-    "integrator": "x_I [m·s]",
+    "integrator": r"$x_I$ [m·s]",
     "zeta": "ζ, v [m/s]",
     "s": "s [m/s]",
     "nu": "ν [m/s²]",
-    "x_ref": "p_ref, p [m]",
-    "v_ref": "v_ref, v [m/s]",
-    "x_I_ref": "x_I,ref, x_I [m·s]",
-    "theta_hat": "Θ̂ [–]",
+    "x_ref": r"$p_\mathrm{ref}$, p [m]",
+    "v_ref": r"$v_\mathrm{ref}$, v [m/s]",
+    "x_I_ref": r"$x_{I,\mathrm{ref}}$, $x_I$ [m·s]",
+    "theta_hat": r"$\hat\Theta$ [–]",
     "u_ad": "u_ad [N]",
     "e": "e = p − r [m]",
 }
@@ -38,26 +38,23 @@ TITLES = {
     "p": "position",
     "v": "velocity (water-relative)",
     "thrust": "thrust (±T_max dotted)",
-    "integrator": "integrator state x_I = ∫e dt, with anti-windup",
-    "zeta": "virtual control ζ and velocity",
+    "integrator": r"$x_I = \int e\,dt$ + anti-windup",
+    "zeta": "virtual control ζ, velocity",
     "s": "sliding variable (±ε dotted)",
     "nu": "linear control ν",
-    "x_ref": "reference model p_ref and p",
-    "v_ref": "reference model v_ref and v",
-    "x_I_ref": "reference model x_I,ref and x_I",
+    "x_ref": "reference model, vehicle",
+    "v_ref": "reference model, vehicle",
+    "x_I_ref": "reference model, vehicle",
     "theta_hat": "estimates",
     "u_ad": "adaptive thrust u_ad",
     "e": "tracking error",
 }
 
 #: Legend names of the components of vector signals (the chapter's symbols).
-THETA_NAMES = ("Θ̂_u", "Θ̂₁", "Θ̂₂")
+THETA_NAMES = (r"$\hat\Theta_u$", r"$\hat\Theta_1$", r"$\hat\Theta_2$")
 
 FONT = 10.0   # pt: the smallest text in a figure (readable on a projector)
 
-#: Where each panel's legend goes (a fixed place: "best" searches the data on every draw).
-LEGEND_LOC = {"p": "lower right", "theta_hat": "lower left", "x_ref": "lower right", "v_ref": "upper right",
-              "x_I_ref": "upper left", "zeta": "upper right"}
 
 
 def _series(result, name):
@@ -75,12 +72,13 @@ def _series(result, name):
         return [("ζ", sig["zeta"]), ("v", result.v)]
     if name in ("x_ref", "v_ref", "x_I_ref"):
         # the reference-model state x_ref = (x_I, p, v)_ref against the vehicle's own
-        i, ref, own_name, own = {"x_ref": (1, "p_ref", "p", result.p), "v_ref": (2, "v_ref", "v", result.v),
-                                 "x_I_ref": (0, "x_I,ref", "x_I", sig.get("integrator"))}[name]
+        i, ref, own_name, own = {"x_ref": (1, r"$p_\mathrm{ref}$", "p", result.p),
+                                 "v_ref": (2, r"$v_\mathrm{ref}$", "v", result.v),
+                                 "x_I_ref": (0, r"$x_{I,\mathrm{ref}}$", r"$x_I$", sig.get("integrator"))}[name]
         out = [(ref, np.asarray(sig["x_ref"])[..., i])]
         return out if own is None else out + [(own_name, own)]
     if name == "integrator":
-        return [("x_I", sig["integrator"])]
+        return [(r"$x_I$", sig["integrator"])]
     y = np.asarray(sig[name])
     if name == "theta_hat":
         return [(THETA_NAMES[i], y[..., i]) for i in range(y.shape[-1])]
@@ -88,6 +86,14 @@ def _series(result, name):
     if comps:
         return [(f"{name}[{i}]", y[..., i]) for i in range(comps)]
     return [(name, y)]
+
+
+def _num_text(x):
+    """Two significant digits, a real minus sign and no negative zero."""
+    s = f"{x:.2g}"
+    if s.lstrip("-") in ("0", "0.0"):
+        s = "0"
+    return s.replace("-", "−")
 
 
 def _check_panels(panels):
@@ -165,7 +171,7 @@ class StepFigure:
             # for a title line above each row and the tick labels + t-label at the bottom
             left, bottom, gap_h = 5.4 * FONT, 3.4 * FONT, 3.2 * FONT
             cols = 1 if n <= 2 else 2
-            right = 0.8 * FONT
+            right = 1.6 * FONT
             ax_w = (w_px - left - right - (cols - 1) * left) / cols
             ax_h = (h_px - top_pt - bottom - (rows - 1) * gap_h) / rows
             return dict(left=left / w_px, right=1 - right / w_px, bottom=bottom / h_px, top=1 - top_pt / h_px,
@@ -208,6 +214,7 @@ class StepFigure:
         self.n_blits = 0      # kept for old callers: there are no partial frames any more
         self._background = None
         self._bg_key = None
+        self.n_backgrounds = 0   # full renders of the axes, ticks and labels (the rest paints the data only)
         if own:
             # we draw this figure ourselves (redraw): no pyplot auto-draw on every set_data, which under
             # ipympl would make the browser ask for a second, full draw of each update
@@ -266,17 +273,25 @@ class StepFigure:
             for ln in self.lines[name][len(series):]:
                 ln.set_data([], [])
             scale = [y for _, y in series]
-            # the band: min-max of the batch behind each line
-            for coll in self.bands[name]:
-                coll.remove()
-            self.bands[name] = []
+            # the band: min-max of the batch behind each line, one polygon per line, updated in place
+            envelopes = []
             if band is not None:
-                for ln, (_, Y) in zip(self.lines[name], _series(band, name)):
+                for _, Y in _series(band, name)[:len(series)]:
                     Y = np.asarray(Y, dtype=float)
-                    lo, hi = np.nanmin(Y, axis=0), np.nanmax(Y, axis=0)
-                    self.bands[name].append(ax.fill_between(band.t, lo, hi, color=ln.get_color(), alpha=0.2,
-                                                            lw=0, zorder=1))
-                    scale += [lo, hi]
+                    envelopes.append((np.nanmin(Y, axis=0), np.nanmax(Y, axis=0)))
+            while len(self.bands[name]) > len(envelopes):
+                self.bands[name].pop().remove()
+            for k, (lo, hi) in enumerate(envelopes):
+                xy = np.concatenate([np.column_stack([band.t, lo]), np.column_stack([band.t[::-1], hi[::-1]])])
+                if k < len(self.bands[name]):
+                    self.bands[name][k].set_xy(xy)
+                else:
+                    from matplotlib.patches import Polygon
+                    poly = Polygon(xy, closed=True, facecolor=self.lines[name][k].get_color(), alpha=0.2, lw=0,
+                                   zorder=1)
+                    ax.add_patch(poly)
+                    self.bands[name].append(poly)
+                scale += [lo, hi]
             if name == "p":
                 self._line(self.guides, name, 0, t, result.r, "--", "k", "r")
                 scale.append(result.r)
@@ -294,13 +309,16 @@ class StepFigure:
                         b = float(np.asarray(ctrl.theta_max)[i])
                         self._line(self.bounds, name, 2 * i, t, b, ":", ln.get_color())
                         self._line(self.bounds, name, 2 * i + 1, t, -b, ":", ln.get_color())
-                self.titles[name].set_text(
-                    "estimates; Θ* = (" + ", ".join(f"{x:.3g}" for x in star) + ") dashed, ±Θ̄ dotted")
-            if len(self.lines[name]) > 1 or name == "p":
-                if ax.get_legend() is None:
-                    ax.legend(fontsize=FONT, loc=LEGEND_LOC.get(name, "upper right"),
-                              ncol=len(self.lines[name]) + (name == "p"), handlelength=1.4,
-                              columnspacing=0.8, borderaxespad=0.2, framealpha=0.85)
+            if (len(self.lines[name]) > 1 or name == "p") and ax.get_legend() is None:
+                # in the title row, outside the data: part of the background, never over a curve
+                handles = list(self.lines[name]) + (self.guides[name][:1] if name == "p" else [])
+                if name == "theta_hat" and self.guides[name]:
+                    from matplotlib.lines import Line2D
+                    handles.append(Line2D([], [], ls="--", color="0.3", lw=1.0, label="Θ*"))
+                ax.legend(handles=handles, fontsize=FONT, loc="lower right", bbox_to_anchor=(1.0, 1.0),
+                          ncol=len(handles), frameon=False, borderaxespad=0.0, borderpad=0.1,
+                          handlelength=1.1, handletextpad=0.3, columnspacing=0.6)
+                self.titles[name].set_text("" if name != "p" else TITLES[name])
             rescaled |= self._sticky_ylim(ax, scale)
         ax0 = self.axes[self.panels[0]]
         if tuple(ax0.get_xlim()) != (t[0], t[-1]):
@@ -313,7 +331,7 @@ class StepFigure:
 
     @staticmethod
     def _sticky_ylim(ax, arrays):
-        """Keep the y-limits while the data fit and fill at least 40 % of them; else rescale (5 % margin).
+        """Keep the y-limits while the data fit and fill at least 30 % of them; else rescale (8 % margin).
 
         Only the data, the envelope and the reference count: bounds such as +-T_max are drawn but do
         not set the scale (a 1 N thrust is not shown on a +-50 N axis).  Returns True if rescaled.
@@ -331,20 +349,22 @@ class StepFigure:
             span = max(abs(hi), 1.0) * 0.1
             lo, hi = lo - span / 2, hi + span / 2
         cur_lo, cur_hi = ax.get_ylim()
-        if cur_lo <= lo and hi <= cur_hi and span >= 0.4 * (cur_hi - cur_lo):
+        if cur_lo <= lo and hi <= cur_hi and span >= 0.3 * (cur_hi - cur_lo):
             return False
-        ax.set_ylim(lo - 0.05 * span, hi + 0.05 * span)
+        # some headroom: a slider drag that grows the data a little does not rescale (a full redraw) each time
+        ax.set_ylim(lo - 0.08 * span, hi + 0.08 * span)
         return True
 
     # -- drawing
     def _data_artists(self, ax=None):
-        """What changes between updates: lines, guides, bounds, bands and legends (per axes, in draw order)."""
+        """What changes between updates: lines, guides, bounds and bands (per axes, in draw order).
+
+        Everything else, legends included, sits outside the data area or below the data (grid,
+        spines), so painting these on the background gives the pixels of a full draw.
+        """
         arts = set()
         for name in self.panels:
             arts.update(self.lines[name] + self.guides[name] + self.bounds[name] + self.bands[name])
-            leg = self.axes[name].get_legend()
-            if leg is not None:
-                arts.add(leg)
         out = []
         for a in (self.axes[n] for n in self.panels):
             # Axes.draw sorts its children by zorder (a stable sort): draw them in that same order
@@ -381,6 +401,7 @@ class StepFigure:
                     a.set_animated(False)
             self._background = canvas.copy_from_bbox(self.fig.bbox)
             self._bg_key = key
+            self.n_backgrounds += 1
         else:
             canvas.restore_region(self._background)
         for a in data:
@@ -393,11 +414,33 @@ class StepFigure:
 
 
 def _send_full_frame(canvas):
-    """ipympl / webagg: push the renderer's buffer to the browser as one complete PNG."""
-    if hasattr(canvas, "_force_full") and getattr(canvas, "manager", None) is not None:
-        canvas._force_full = True
-        canvas._png_is_old = True
-        canvas.manager.refresh_all()
+    """ipympl / webagg: push the renderer's buffer to the browser as one complete PNG.
+
+    Not before an ipympl front end has said it is there (``syncing_data_url`` is then still True, and
+    ipympl would store the frame as a malformed ``_data_url`` that leaves the view at 0 x 0 px); the
+    front end asks for its first frame itself.
+    """
+    if getattr(canvas, "syncing_data_url", False):
+        return
+    manager = getattr(canvas, "manager", None)
+    if not hasattr(canvas, "_force_full") or manager is None or not getattr(manager, "web_sockets", None):
+        return
+    from io import BytesIO
+
+    from PIL import Image
+
+    # what refresh_all()/get_diff_image() do for a full frame, with the fastest zlib level
+    # (a third less time than the default at 2x device pixels; the image is the same, losslessly)
+    pixels = np.asarray(canvas.get_renderer().buffer_rgba())
+    canvas.set_image_mode("full")
+    canvas._last_buff = pixels.view(np.uint32).squeeze(2).copy()
+    canvas._force_full = False
+    canvas._png_is_old = False
+    with BytesIO() as png:
+        Image.fromarray(pixels).save(png, format="png", compress_level=1)
+        data = png.getvalue()
+    for socket in manager.web_sockets:
+        socket.send_binary(data)
 
 
 def _force_full_frames(event):

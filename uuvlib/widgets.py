@@ -25,6 +25,7 @@ plant sliders (and MRAC's projection bounds) fold into an accordion.
 
 from __future__ import annotations
 
+import asyncio
 import copy
 import html
 import time
@@ -143,7 +144,7 @@ def make_slider(spec: Slider, continuous_update=True):
 
     label = spec.label + (" (log scale)" if spec.log else "")
     common = dict(description=label, description_allow_html=False, continuous_update=continuous_update,
-                  style={"description_width": "45%"}, layout=W.Layout(width="100%", margin="1px 0"))
+                  style={"description_width": "42%"}, layout=W.Layout(width="100%", margin="1px 0"))
     if spec.log:
         s = W.FloatLogSlider(value=10 ** spec.default, base=10, min=spec.min, max=spec.max, step=spec.step,
                              readout_format=".3g", **common)
@@ -158,7 +159,7 @@ _CSS = """
 <style>
 .uuv-explorer {{ container-type: inline-size; width: 100%; }}
 .uuv-explorer .uuv-grid {{ display: grid !important; grid-template-columns: {cw}px max-content;
-  grid-template-areas: "controls figure" "readout figure"; column-gap: 14px; row-gap: 4px;
+  grid-template-rows: auto 1fr; grid-template-areas: "controls figure" "readout figure"; column-gap: 14px; row-gap: 4px;
   align-items: start; justify-content: start; }}
 .uuv-explorer .uuv-controls {{ grid-area: controls; min-width: 0; }}
 .uuv-explorer .uuv-readout {{ grid-area: readout; min-width: 0; }}
@@ -175,11 +176,11 @@ _CSS = """
 .uuv-explorer .uuv-readout .uuv-note {{ color: #555; font-size: 12px; }}
 @container (max-width: {wide}px) {{
   .uuv-explorer .uuv-grid {{ grid-template-columns: {cw}px minmax(0, 1fr);
-    grid-template-areas: "controls readout" "figure figure"; }}
+    grid-template-rows: auto auto; grid-template-areas: "controls readout" "figure figure"; }}
 }}
 @container (max-width: {narrow}px) {{
   .uuv-explorer .uuv-grid {{ grid-template-columns: minmax(0, 1fr);
-    grid-template-areas: "controls" "readout" "figure"; }}
+    grid-template-rows: auto; grid-template-areas: "controls" "readout" "figure"; }}
 }}
 </style>
 """
@@ -225,7 +226,7 @@ class StepExplorer:
     """
 
     def __init__(self, controller_cls, panels=None, t_final=30.0, Ts=0.01, model=None, fixed=None,
-                 continuous_update=True, figsize=(5.6, 4.1), sliders=None, band="auto", spread=0.2):
+                 continuous_update=True, figsize=(5.6, 4.2), sliders=None, band="auto", spread=0.2):
         from ._extras import require
         require("notebooks", "ipywidgets")   # a missing ipywidgets: name the extra to install
         import ipywidgets as W
@@ -274,6 +275,8 @@ class StepExplorer:
         self.error = None
         self.band_error = None
         self.n_updates = 0
+        self.n_changes = 0
+        self._pending = False
         self.timings = []
         on = band is True
         if band == "auto" and spec is not None and sliders is None:
@@ -289,10 +292,11 @@ class StepExplorer:
     # -- layout
     def _layout(self, W, figsize):
         canvas = self.figure.fig.canvas
-        if isinstance(canvas, W.DOMWidget):     # ipympl: no "Figure N" header, no toolbar, no resize handle
+        if isinstance(canvas, W.DOMWidget):     # ipympl: no "Figure N" header, no toolbar, no footer
             self._out = None
+            # (resizable=False together with header_visible=False leaves ipympl 0.10's canvas at 0 x 0 px)
             for trait, value in (("header_visible", False), ("toolbar_visible", False),
-                                 ("footer_visible", False), ("resizable", False)):
+                                 ("footer_visible", False)):
                 if canvas.has_trait(trait):
                     setattr(canvas, trait, value)
             view = canvas
@@ -430,6 +434,26 @@ class StepExplorer:
         return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>{note}"
 
     def _on_change(self, change):
+        """A slider moved.  Set from code: re-simulate now.  Moved in the browser: re-simulate once the
+        kernel has read the messages already waiting, with the latest values (a drag sends a value
+        per mouse move; handling each in turn would make the figure trail the hand)."""
+        self.n_changes += 1
+        owner = change.get("owner") if isinstance(change, dict) else getattr(change, "owner", None)
+        if getattr(owner, "_property_lock", None):      # the change comes from the front end
+            if self._pending:
+                return
+            try:
+                loop = asyncio.get_running_loop()
+            except RuntimeError:
+                loop = None
+            if loop is not None:
+                self._pending = True
+                loop.call_soon(self._flush)
+                return
+        self.refresh()
+
+    def _flush(self):
+        self._pending = False
         self.refresh()
 
     def _ipython_display_(self):

@@ -253,6 +253,29 @@ def page(lab, browser):   # lab first: the server is forked before Playwright st
         lab.shutdown_kernels()
 
 
+@pytest.fixture
+def new_page(lab, browser):
+    """A factory ``new_page(width=1400, height=1400, device_scale_factor=1)``: a fresh context and page;
+    every context is closed and the kernels shut down afterwards."""
+    contexts = []
+
+    def make(width=1400, height=1400, device_scale_factor=1):
+        context = browser.new_context(viewport={"width": width, "height": height},
+                                      device_scale_factor=device_scale_factor)
+        context.set_default_timeout(60_000)
+        contexts.append(context)
+        pg = context.new_page()
+        pg.js_errors = []
+        pg.on("pageerror", lambda exc: pg.js_errors.append(str(exc)))
+        return pg
+    try:
+        yield make
+    finally:
+        for c in contexts:
+            c.close()
+        lab.shutdown_kernels()
+
+
 @pytest.fixture(scope="session")
 def artifacts() -> Path:
     ARTIFACTS.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,381 @@
+"""Each chapter's StepExplorer in JupyterLab in headless Chromium, moved with the real mouse.
+
+For every chapter notebook that builds a ``StepExplorer``, its explorer cell runs in a small
+notebook (``%matplotlib widget``, ``import uuvlib as uv``, the cell itself), at three screens:
+``laptop`` (1366x768, device scale factor 1), ``hidpi`` (1366x768, factor 2: Retina and 150-200 %
+laptops) and ``narrow`` (1024x700).  Then, with Playwright's mouse (no key presses):
+
+* three 2 s drags of the first gain slider (60 mouse moves per second, there and back) and
+  clicks on its track; after each, once the kernel and the browser are idle, the browser's canvas
+  pixels must equal the kernel's own figure buffer (``fig.canvas.buffer_rgba()``, saved by code
+  executed in the kernel): **0 differing pixels** (a stale or dropped partial frame leaves
+  "ghost" curves);
+* layout: the sliders, the readout and the figure do not overlap one another, no slider row
+  overlaps another, the figure is not wider than its output area, and with the first slider
+  scrolled to the top of the notebook the whole figure and the readout are in view with it.
+
+Reported, not asserted (printed and written to ``artifacts/browser/explorer-timing.json``): per
+chapter and screen, the median click -> new frame latency, the frames per second while dragging,
+how long the last frame comes after the mouse is released, and the kernel's time per update.
+Screenshots of the explorer as a student sees it (taken once the frame equals the kernel's):
+``artifacts/browser/explorer-<chapter>-<screen>.png``.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import json
+import re
+import statistics
+import time
+
+import numpy as np
+import pytest
+from labtools import wait_for_kernel
+from test_notebooks_in_browser import JS_FIND, JS_OPEN, JS_RUN, JS_STATE, SKIP_TAGS
+
+pytestmark = pytest.mark.browser
+
+SCREENS = {"laptop": (1366, 768, 1), "hidpi": (1366, 768, 2), "narrow": (1024, 700, 1)}
+DRAGS = 3
+CLICKS = 8
+DRAG_SECONDS = 2.0
+MOVES_PER_SECOND = 60
+IDLE_MS = 700            # no new frame for this long (and the kernel answered): idle
+RUN_TIMEOUT = 300.0      # s, limits against hanging only
+IDLE_TIMEOUT = 60.0
+
+JS_EXEC = JS_FIND + """
+async (args) => {
+  const k = find(args.path).sessionContext.session.kernel;
+  let out = '';
+  const f = k.requestExecute({code: args.code, silent: false, store_history: false});
+  f.onIOPub = (msg) => {
+    const t = msg.header.msg_type, c = msg.content;
+    if (t === 'stream') out += c.text;
+    if (t === 'error') out += `ERROR ${c.ename}: ${c.evalue}`;
+  };
+  await f.done;
+  return out;
+}"""
+
+# the explorer: .uuv-explorer (or, for an older uuvlib, the output with sliders and a figure)
+JS_ROOT = """
+const uuvRoot = () => document.querySelector('.uuv-explorer') ||
+  Array.from(document.querySelectorAll('.jp-OutputArea-output')).find(o =>
+      o.querySelector('.widget-slider') && o.querySelector('.jupyter-matplotlib'));
+const uuvCanvas = () => { const r = uuvRoot();
+  return r && r.querySelector('.jupyter-matplotlib-canvas-div canvas'); };
+"""
+
+JS_INSTRUMENT = "() => {" + JS_ROOT + """
+  const c = uuvCanvas();
+  if (!c) return false;
+  window.__uuvFrames = window.__uuvFrames || [];
+  if (!c.__uuvHooked) {
+    const ctx = c.getContext('2d'), draw = ctx.drawImage.bind(ctx);
+    ctx.drawImage = (...a) => { window.__uuvFrames.push(performance.now()); return draw(...a); };
+    c.__uuvHooked = true;
+  }
+  window.__uuvDown = [];
+  document.addEventListener('mousedown', () => window.__uuvDown.push(performance.now()), true);
+  return true;
+}"""
+
+JS_PIXELS = "() => {" + JS_ROOT + """
+  const c = uuvCanvas();
+  return c ? {w: c.width, h: c.height, url: c.toDataURL('image/png'),
+              cssW: c.getBoundingClientRect().width, cssH: c.getBoundingClientRect().height} : null;
+}"""
+
+JS_LAYOUT = "() => {" + JS_ROOT + """
+  const r = uuvRoot(); if (!r) return null;
+  const box = (e) => { if (!e) return null; const b = e.getBoundingClientRect();
+                       return {x: b.left, y: b.top, w: b.width, h: b.height}; };
+  const out = r.closest('.jp-OutputArea-output') || r;
+  const nb = r.closest('.jp-Notebook') || document.querySelector('.jp-Notebook');
+  const rows = Array.from(r.querySelectorAll('.widget-slider')).filter(s => s.offsetParent !== null);
+  return {root: box(r), output: box(out), notebook: box(nb),
+          window: {x: 0, y: 0, w: window.innerWidth, h: window.innerHeight},
+          controls: box(r.querySelector('.uuv-controls')), readout: box(r.querySelector('.uuv-readout')),
+          figure: box(r.querySelector('.jupyter-matplotlib-canvas-div')),
+          header: box(Array.from(r.querySelectorAll('.jupyter-matplotlib-header'))
+                           .find(h => h.offsetParent !== null && h.getBoundingClientRect().height > 0)),
+          rows: rows.map(box), labels: rows.map(s => box(s.querySelector('.widget-label'))),
+          values: rows.map(s => box(s.querySelector('.widget-readout')))};
+}"""
+
+
+def _explorer_cells():
+    """``{chapter stem: source of the cell that builds and shows its explorer}``."""
+    import os
+    from pathlib import Path
+
+    nb_dir = Path(os.environ.get("UUVLIB_NOTEBOOK_DIR") or Path(__file__).resolve().parents[2] / "notebooks")
+    out = {}
+    for nb in sorted(nb_dir.glob("*.ipynb")):
+        for cell in json.loads(nb.read_text())["cells"]:
+            src = "".join(cell["source"])
+            if cell["cell_type"] == "code" and re.search(r"StepExplorer\(", src) and \
+                    re.search(r"^\s*ex\s*$", src, re.M):
+                out[nb.stem] = src
+                break
+    return out
+
+
+CHAPTER_CELLS = _explorer_cells()
+
+
+def _write_notebook(root, name, explorer_src):
+    cells = ["%matplotlib widget\nimport numpy as np\nimport uuvlib as uv\nnom = uv.VehicleParams()", explorer_src]
+    nb = {"cells": [{"cell_type": "code", "execution_count": None, "metadata": {}, "outputs": [],
+                     "source": c} for c in cells],
+          "metadata": {"kernelspec": {"name": "python3", "display_name": "Python 3", "language": "python"}},
+          "nbformat": 4, "nbformat_minor": 5}
+    (root / name).write_text(json.dumps(nb))
+
+
+def _decode_png(data_url):
+    from PIL import Image
+
+    raw = base64.b64decode(data_url.split(",", 1)[1])
+    return np.asarray(Image.open(io.BytesIO(raw)).convert("RGBA"))
+
+
+def _overlap(a, b):
+    if not a or not b:
+        return 0.0
+    w = min(a["x"] + a["w"], b["x"] + b["w"]) - max(a["x"], b["x"])
+    h = min(a["y"] + a["h"], b["y"] + b["h"]) - max(a["y"], b["y"])
+    return max(w, 0.0) * max(h, 0.0)
+
+
+class Session:
+    """One explorer notebook open in one page."""
+
+    def __init__(self, page, lab, path, tmpdir):
+        self.page, self.lab, self.path, self.tmpdir = page, lab, path, tmpdir
+
+    def frames(self):
+        return self.page.evaluate("() => window.__uuvFrames.length")
+
+    def kernel(self, code):
+        out = self.page.evaluate(JS_EXEC, {"path": self.path, "code": code})
+        if "ERROR" in out:
+            pytest.fail(f"kernel probe failed: {out}", pytrace=False)
+        return out
+
+    def wait_idle(self):
+        """The kernel has handled every earlier message, and then no frame for IDLE_MS."""
+        self.kernel("pass")
+        deadline = time.monotonic() + IDLE_TIMEOUT
+        last, since = self.frames(), time.monotonic()
+        while time.monotonic() < deadline:
+            self.page.wait_for_timeout(100)
+            n = self.frames()
+            if n != last:
+                last, since = n, time.monotonic()
+            elif time.monotonic() - since > IDLE_MS / 1000:
+                return
+        pytest.fail(f"frames still arriving {IDLE_TIMEOUT:.0f} s after the last input", pytrace=False)
+
+    def compare(self, what):
+        """Differing pixels between the browser's canvas and the kernel's figure buffer, once idle."""
+        self.wait_idle()
+        f = self.tmpdir / "buffer.npy"
+        info = json.loads(self.kernel(
+            "import json as _j, numpy as _n\n"
+            "_c = ex.figure.fig.canvas\n"
+            f"_n.save({str(f)!r}, _n.asarray(_c.buffer_rgba()))\n"
+            "print(_j.dumps({'dpr': float(getattr(_c, 'device_pixel_ratio', 1.0)), 'n': ex.n_updates,"
+            " 'changes': getattr(ex, 'n_changes', None), 'band': bool(getattr(getattr(ex, 'band_toggle', None),"
+            " 'value', False)), 'backgrounds': getattr(ex.figure, 'n_backgrounds', None),"
+            " 'timings': [t['total'] for t in getattr(ex, 'timings', [])]}))").strip().splitlines()[-1])
+        self.wait_idle()
+        kernel_buf = np.load(f)
+        shot = self.page.evaluate(JS_PIXELS)
+        browser = _decode_png(shot["url"])
+        if browser.shape != kernel_buf.shape:
+            wrong = kernel_buf.shape[0] * kernel_buf.shape[1]
+        else:
+            wrong = int(np.count_nonzero(np.any(browser != kernel_buf, axis=-1)))
+        return {"what": what, "wrong_pixels": wrong, "fraction": wrong / max(kernel_buf.shape[0] * kernel_buf.shape[1], 1),
+                "browser_shape": list(browser.shape), "kernel_shape": list(kernel_buf.shape),
+                "dpr": info["dpr"], "updates": info["n"], "slider_changes": info.get("changes"),
+                "band": info.get("band"), "backgrounds": info.get("backgrounds"), "kernel_ms": info["timings"]}
+
+    def handle(self):
+        root = self.page.locator(".uuv-explorer").first
+        if root.count() == 0:
+            root = self.page.locator(".jp-OutputArea-output:has(.widget-slider)").first
+        slider = root.locator(".widget-slider").first
+        return slider, slider.locator(".noUi-handle").first, slider.locator(".noUi-base, .noUi-target").first
+
+    def drag(self, direction):
+        """A real 2 s mouse drag of the first slider's handle; returns timing of the frames it caused."""
+        _, handle, track = self.handle()
+        hb, tb = handle.bounding_box(), track.bounding_box()
+        x0, y = hb["x"] + hb["width"] / 2, hb["y"] + hb["height"] / 2
+        x1 = tb["x"] + tb["width"] * (0.85 if direction > 0 else 0.15)
+        n = int(DRAG_SECONDS * MOVES_PER_SECOND)
+        before = self.frames()
+        mouse = self.page.mouse
+        mouse.move(x0, y)
+        mouse.down()
+        t_start = self.page.evaluate("() => performance.now()")
+        for i in range(1, n + 1):
+            # there and back: from the handle to x1 and half way back
+            f = i / n
+            x = x0 + (x1 - x0) * (2 * f if f <= 0.5 else 1.0 - (f - 0.5))
+            mouse.move(x, y)
+            self.page.wait_for_timeout(1000 / MOVES_PER_SECOND)
+        t_end = self.page.evaluate("() => performance.now()")
+        mouse.up()
+        self.wait_idle()
+        stamps = self.page.evaluate(f"() => window.__uuvFrames.slice({before})")
+        during = [s for s in stamps if t_start <= s <= t_end]
+        return {"frames_during": len(during), "seconds": (t_end - t_start) / 1000,
+                "fps": len(during) / max((t_end - t_start) / 1000, 1e-9),
+                "last_frame_after_release_ms": (max(stamps) - t_end) if stamps else None}
+
+    def clicks(self, count):
+        """Clicks on the first slider's track, alternating sides; the latency of each to its first frame."""
+        _, _, track = self.handle()
+        tb = track.bounding_box()
+        lat = []
+        for i in range(count):
+            self.wait_idle()
+            before = self.frames()
+            x = tb["x"] + tb["width"] * (0.3 if i % 2 else 0.6)
+            self.page.mouse.click(x, tb["y"] + tb["height"] / 2)
+            deadline = time.monotonic() + IDLE_TIMEOUT
+            while self.frames() == before and time.monotonic() < deadline:
+                self.page.wait_for_timeout(10)
+            down = self.page.evaluate("() => window.__uuvDown[window.__uuvDown.length - 1]")
+            first = self.page.evaluate(f"() => window.__uuvFrames[{before}]")
+            if first is not None and down is not None:
+                lat.append(first - down)
+        return lat
+
+
+def _layout_problems(lay):
+    problems = []
+    if lay is None:
+        return ["no explorer found"]
+    for a, b in (("controls", "readout"), ("controls", "figure"), ("readout", "figure")):
+        if lay[a] is None or lay[b] is None:
+            problems.append(f"no {a if lay[a] is None else b} element")
+        elif _overlap(lay[a], lay[b]) > 1.0:
+            problems.append(f"{a} and {b} overlap by {_overlap(lay[a], lay[b]):.0f} px²")
+    rows = [r for r in lay["rows"] if r]
+    for i in range(len(rows)):
+        for j in range(i + 1, len(rows)):
+            if _overlap(rows[i], rows[j]) > 1.0:
+                problems.append(f"slider rows {i} and {j} overlap")
+    fig, out = lay["figure"], lay["output"]
+    if fig and fig["x"] + fig["w"] > out["x"] + out["w"] + 1:
+        problems.append(f"figure ends {fig['x'] + fig['w'] - out['x'] - out['w']:.0f} px past its output area")
+    if lay["header"]:
+        problems.append("a 'Figure N' header is shown above the figure")
+    return problems
+
+
+def _in_view(lay):
+    """With the first slider at the top: is the whole figure and readout inside the notebook's view?"""
+    nb, win = lay["notebook"], lay["window"]
+    top, bottom = max(nb["y"], 0), min(nb["y"] + nb["h"], win["h"])
+    res = {}
+    for k in ("figure", "readout"):
+        b = lay[k]
+        res[k] = bool(b) and b["y"] >= top - 1 and b["y"] + b["h"] <= bottom + 1
+    return res
+
+
+def _scroll_first_slider_to_top(page):
+    page.evaluate("() => {" + JS_ROOT + """
+      const s = uuvRoot().querySelector('.widget-slider');
+      s.scrollIntoView({block: 'start'});
+    }""")
+    page.wait_for_timeout(300)
+
+
+RESULTS = {}
+
+
+@pytest.fixture(scope="module")
+def timing_report(artifacts):
+    yield RESULTS
+    (artifacts / "explorer-timing.json").write_text(json.dumps(RESULTS, indent=1))
+    print("\nchapter/screen: click->frame median ms | drag fps | last frame after release ms | "
+          "kernel ms/update (median) | wrong pixels after each idle")
+    for key, r in RESULTS.items():
+        print(f"  {key:32s} {r.get('click_median_ms', float('nan')):7.0f} | {r.get('drag_fps', float('nan')):5.1f} | "
+              f"{r.get('release_lag_ms', float('nan')):6.0f} | {r.get('kernel_ms', float('nan')):6.1f} | "
+              f"{r.get('wrong_pixels')}")
+
+
+@pytest.mark.parametrize("screen", list(SCREENS))
+@pytest.mark.parametrize("chapter", sorted(CHAPTER_CELLS))
+def test_explorer_frames_equal_the_kernel_figure_and_fit_the_screen(chapter, screen, lab, new_page, artifacts,
+                                                                    timing_report, tmp_path):
+    width, height, dpr = SCREENS[screen]
+    name = f"explorer-{chapter}.ipynb"
+    _write_notebook(lab.root, name, CHAPTER_CELLS[chapter])
+    page = new_page(width, height, dpr)
+    page.goto(f"{lab.url}/lab/workspaces/explorer-{chapter}-{screen}?reset&token={lab.token}")
+    page.wait_for_function("() => window.jupyterapp !== undefined", timeout=120_000)
+    page.evaluate(JS_OPEN, name)
+    args = {"path": name, "skipTags": list(SKIP_TAGS)}
+    wait_for_kernel(page, JS_STATE, args)
+    page.evaluate(JS_RUN, args)
+    deadline = time.monotonic() + RUN_TIMEOUT
+    while True:
+        s = page.evaluate(JS_STATE, args)
+        if s["run"]["done"] and s["kernel"] == "idle" and s["canvases"] >= 1 and s["loading"] == 0:
+            break
+        if time.monotonic() > deadline:
+            pytest.fail(f"{chapter}: explorer not rendered after {RUN_TIMEOUT:.0f} s: {s}", pytrace=False)
+        page.wait_for_timeout(300)
+    errors = [c for c in s["cells"] if c["errors"]]
+    assert not errors, errors
+    assert page.evaluate(JS_INSTRUMENT), "no explorer canvas on the page"
+    sess = Session(page, lab, name, tmp_path)
+    checks = [sess.compare("after loading")]
+
+    _scroll_first_slider_to_top(page)
+    lay = page.evaluate(JS_LAYOUT)
+    problems = _layout_problems(lay)
+    view = _in_view(lay) if lay else {}
+
+    drags = []
+    for k in range(DRAGS):
+        drags.append(sess.drag(+1 if k % 2 == 0 else -1))
+        checks.append(sess.compare(f"after drag {k + 1}"))
+    lat = sess.clicks(CLICKS if screen == "laptop" else CLICKS // 2)
+    checks.append(sess.compare("after the clicks"))
+    _scroll_first_slider_to_top(page)
+    sess.wait_idle()
+    root = page.locator(".uuv-explorer").first
+    if root.count():
+        root.screenshot(path=str(artifacts / f"explorer-{chapter}-{screen}.png"), animations="disabled")
+    else:
+        page.screenshot(path=str(artifacts / f"explorer-{chapter}-{screen}.png"))
+
+    kernel_ms = checks[-1]["kernel_ms"]
+    RESULTS[f"{chapter}/{screen}"] = {
+        "viewport": [width, height], "device_scale_factor": dpr,
+        "click_ms": [round(x, 1) for x in lat], "click_median_ms": statistics.median(lat) if lat else float("nan"),
+        "drag_fps": statistics.median(d["fps"] for d in drags),
+        "release_lag_ms": statistics.median(d["last_frame_after_release_ms"] or 0.0 for d in drags),
+        "drags": drags, "kernel_ms": statistics.median(kernel_ms) if kernel_ms else float("nan"),
+        "wrong_pixels": [c["wrong_pixels"] for c in checks], "checks": checks,
+        "layout": lay, "layout_problems": problems, "in_view_with_first_slider": view,
+        "js_errors": page.js_errors[:5]}
+
+    wrong = [c for c in checks if c["wrong_pixels"]]
+    assert not wrong, ("browser canvas differs from the kernel's figure: " +
+                       "; ".join(f"{c['what']}: {c['wrong_pixels']} px ({100 * c['fraction']:.2f} %), "
+                                 f"browser {c['browser_shape']} vs kernel {c['kernel_shape']}" for c in wrong))
+    assert not problems, problems
+    assert all(view.values()), f"not in view with the first slider at the top: {view}; layout {lay}"
