@@ -279,11 +279,11 @@ def _sympy_answers():
 def test_check_never_raises_whatever_the_answer(name):
     for answer in ANSWERS + _sympy_answers():
         fb = uv.exercises.check(name, answer)
-        assert fb.status in ("correct", "incorrect", "unanswered"), (name, answer)
+        assert fb.status in uv.exercises.STATUSES, (name, answer)
         assert str(fb) and repr(fb) and fb._repr_html_()
 
 
-@pytest.mark.parametrize("name", [None, 3, ["pid-gamma"], {"pid-gamma": 1}, ("pid-gamma",)],
+@pytest.mark.parametrize("name", [None, 3, ["pid-ki-max"], {"pid-ki-max": 1}, ("pid-ki-max",)],
                          ids=["None", "int", "list", "dict", "tuple"])
 def test_check_never_raises_whatever_the_exercise_name(name):
     fb = uv.exercises.check(name, 1.0)

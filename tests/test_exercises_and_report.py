@@ -1,3 +1,5 @@
+"""The headless report, the light import and the committed notebooks (the exercise checks are in test_exercises.py)."""
+
 import csv
 import json
 import subprocess
@@ -5,47 +7,10 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
-import sympy as sp
 
 import uuvlib as uv
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _right(name):
-    ex = uv.exercises.EXERCISES[name]
-    want = ex.value()
-    if ex.kind == "symbolic":
-        return want
-    if ex.kind == "set":
-        return sorted(want)
-    return want
-
-
-WRONG = {"number": 123.456, "vector": (9.0, 9.0, 9.0), "set": ["PID"], "symbolic": sp.Symbol("x"), "name": "PID"}
-
-
-@pytest.mark.parametrize("name", sorted(uv.exercises.EXERCISES))
-def test_every_checker_accepts_right_rejects_wrong_and_waits(name):
-    ex = uv.exercises.EXERCISES[name]
-    assert uv.exercises.check(name, _right(name)).status == "correct"
-    wrong = uv.exercises.check(name, WRONG[ex.kind])
-    assert wrong.status == "incorrect" and "Hint" in wrong.message
-    assert uv.exercises.check(name, ...).status == "unanswered"
-    assert uv.exercises.check(name, "not a number {").status == "incorrect"   # never raises
-
-
-def test_some_expected_answers_are_what_the_notes_derive():
-    a, kp = sp.symbols("alpha k_p", positive=True)        # other assumptions than the checker's
-    assert uv.exercises.check("pid-gamma", a * kp).correct
-    assert uv.exercises.check("pid-gamma", "alpha*k_p").correct
-    assert uv.exercises.check("fl-gains", (4.0, 2.8)).correct
-    assert uv.exercises.check("model-hold-thrust", -8.984375).correct
-    assert uv.exercises.check("mrac-proj-edge", 2 / np.sqrt(1.1)).correct
-    assert not uv.exercises.check("mrac-proj-edge", 2 / np.sqrt(1.01)).correct      # the printed threshold (E10)
-    assert uv.exercises.check("lqr-bryson-R", 4e-4).correct and not uv.exercises.check("lqr-bryson-R", 0.02).correct
-    assert uv.exercises.check("compare-largest-offset", uv.FeedbackLinearization).correct   # a class works too
 
 
 def test_headless_report_writes_png_and_tables(tmp_path):

@@ -1,26 +1,57 @@
-"""Checkers for the chapter exercises.
+"""Checkers for the chapter exercises, and helpers for the homework autograder.
 
->>> uv.exercises.check("pid-gamma", answer)
+>>> uv.exercises.check("model-hold-thrust", answer)
 
-returns a :class:`Feedback` that says *correct*, *incorrect* (with a hint) or
-*not answered yet*; it never raises, whatever the answer is.  The expected
-answers are computed here from the library, so they cannot drift from the code.
+returns a :class:`Feedback` whose ``status`` is
+
+* ``"correct"``;
+* ``"incorrect"`` (with a hint);
+* ``"unanswered"`` (the placeholder ``...`` is still there);
+* ``"refused"``: the answer was not evaluated, and the message says why (a string
+  that is not a plain formula -- attribute access, ``__`` names, ``lambda``,
+  unknown functions --, one that is too long, or one with powers too large to
+  compute);
+* ``"unavailable"``: a symbolic question without sympy installed (the message
+  names the extra to install).
+
+``check`` never raises, whatever the answer is.  A string answer is never
+passed to ``eval`` or ``sympy.sympify``: it is parsed with :mod:`ast` and only
+numbers, the question's symbols, ``+ - * / **``, parentheses, tuples and a few
+named functions (``sqrt``, ``Abs``, ``exp``, ...) are turned into values.  A
+symbolic answer is compared with the expected expression at random points of
+its symbols (no ``simplify``, so nothing can hang).  The expected answers are
+computed here from the library, so they cannot drift from the code.
+
+The second half of the module holds what the nbgrader homework in ``homework/``
+uses to check a student's controller by its behaviour: :func:`protocol_problems`,
+:func:`random_states`, :func:`thrusts`, :func:`assert_same_law`,
+:func:`run_corners`.
 """
 
 from __future__ import annotations
 
+import ast
+import difflib
 import html
+import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
 
 from .params import VehicleParams
 
+STATUSES = ("correct", "incorrect", "unanswered", "refused", "unavailable")
+MAX_ANSWER_CHARS = 300      # a longer string answer is refused
+MAX_NODES = 120             # ... and so is a formula with more parts than this
+MAX_EXPONENT = 64           # |exponent| of a power must be a number up to this
+MAX_LITERAL = 1e15          # |number| typed in an answer
+
 
 @dataclass(frozen=True)
 class Feedback:
     exercise: str
-    status: str        # "correct", "incorrect" or "unanswered"
+    status: str        # one of STATUSES
     message: str
 
     @property
@@ -28,14 +59,20 @@ class Feedback:
         return self.status == "correct"
 
     def __str__(self):
-        mark = {"correct": "✔ correct", "incorrect": "✘ not yet", "unanswered": "… not answered yet"}[self.status]
+        mark = {"correct": "✔ correct", "incorrect": "✘ not yet", "unanswered": "… not answered yet",
+                "refused": "⚠ answer refused", "unavailable": "⚠ cannot check here"}[self.status]
         return f"[{self.exercise}] {mark}: {self.message}"
 
     def _repr_html_(self):
-        color = {"correct": "#070", "incorrect": "#b00", "unanswered": "#666"}[self.status]
+        color = {"correct": "#070", "incorrect": "#b00", "unanswered": "#666", "refused": "#a60",
+                 "unavailable": "#a60"}[self.status]
         return f"<span style='color:{color}'>{html.escape(str(self))}</span>"
 
     __repr__ = __str__
+
+
+class Refused(ValueError):
+    """An answer that is not evaluated (unsafe, too large, unknown names)."""
 
 
 @dataclass(frozen=True)
@@ -46,9 +83,21 @@ class Exercise:
     expected: object   # a value, or a callable returning it
     hint: str
     rtol: float = 1e-3
+    symbols: tuple = ()   # symbolic questions: the names the answer may use (all real)
 
     def value(self):
         return self.expected() if callable(self.expected) else self.expected
+
+    @property
+    def text(self) -> str:
+        """The question with how it is checked (tolerance, symbols)."""
+        if self.kind in ("number", "vector"):
+            return f"{self.question} (checked to a relative tolerance of {self.rtol:g})"
+        if self.kind == "symbolic":
+            return f"{self.question} (a sympy expression or a string in {', '.join(self.symbols)})"
+        if self.kind == "set":
+            return f"{self.question} (names or classes, in any case and order)"
+        return f"{self.question} (a name or a class, in any case)"
 
 
 def _nom():
@@ -62,41 +111,44 @@ def _pd_error():
     return (40.0 * 0.5 - float(nom.equilibrium_thrust(0.5))) / 40.0
 
 
+def _pid_ki_max():
+    # s^3 + b k_d s^2 + b k_p s + b k_i (linearized at v = 0) is Hurwitz iff (b k_d)(b k_p) > b k_i
+    b = float(_nom().b)
+    return b * 40.0 * 40.0
+
+
 def _bs_error():
-    from .controllers import Backstepping
+    from . import Backstepping
     return float(Backstepping(_nom(), k1=1.0, k2=2.0).steady_state_error(VehicleParams(v_c=0.5)))
 
 
+def _bs_kick():
+    import sympy as sp
+    m, alpha, k_1, k_2, r = sp.symbols("m alpha k_1 k_2 r", real=True)
+    # p = v = 0, v_c = 0: e = -r, zeta = k_1 r, zeta' = 0, T = m/alpha (r + k_2 k_1 r)
+    return m * r * (1 + k_1 * k_2) / alpha
+
+
 def _fl_error():
-    from .controllers import FeedbackLinearization
+    from . import FeedbackLinearization
     return float(FeedbackLinearization(_nom(), k1=1.0, k2=1.8).steady_state_error(VehicleParams(v_c=0.5)))
 
 
+def _fl_omega_max():
+    # T(0) = m/alpha k_1 r = m omega_n^2 r / alpha <= T_max for r = 1 m
+    nom = _nom()
+    return math.sqrt(nom.alpha * nom.T_max / nom.m)
+
+
 def _theta_star():
-    from .mrac import MRAC
+    from . import MRAC
     truth = VehicleParams(m=12.0, mu1=30.0, alpha=0.64)
     return MRAC(_nom()).ideal_theta(truth)
 
 
 def _offset(name):
-    from . import controllers
-    return abs(float(getattr(controllers, name)(_nom()).steady_state_error(VehicleParams(v_c=0.5))))
-
-
-def _symbols():
-    import sympy as sp
-    return sp.symbols("alpha k_p k_d k_i k_1 k_2 v v_c e m mu_1 mu_2", real=True)
-
-
-def _gamma_expr():
-    alpha, k_p = _symbols()[:2]
-    return alpha * k_p
-
-
-def _zeta_dot_expr():
-    syms = _symbols()
-    k_1, v, v_c = syms[4], syms[6], syms[7]
-    return -k_1 * (v + v_c)
+    import uuvlib
+    return abs(float(getattr(uuvlib, name)(_nom()).steady_state_error(VehicleParams(v_c=0.5))))
 
 
 EXERCISES = {e.name: e for e in (
@@ -106,16 +158,21 @@ EXERCISES = {e.name: e for e in (
     Exercise("model-max-speed", "Top water-relative speed (m/s) of the nominal vehicle at T = T_max.",
              "number", lambda: float(_nom().max_speed),
              "Set v' = 0 with T = T_max: mu1 v^2 + mu2 v^4 = alpha T_max is a quadratic in v^2."),
-    Exercise("pid-gamma", "The gamma in V = gamma/2 (p - p_r)^2 + m/2 v^2 that cancels the cross term (sympy, in alpha, k_p).",
-             "symbolic", _gamma_expr, "Collect the terms of V' in (p - p_r) v and make their coefficient zero."),
+    Exercise("pid-ki-max", "Linearized at v = 0, PID with k_p = k_d = 40 on the nominal vehicle has the characteristic "
+             "polynomial s^3 + b k_d s^2 + b k_p s + b k_i. The largest k_i (N/(m s)) for which it is stable?",
+             "number", _pid_ki_max,
+             "Routh-Hurwitz for s^3 + a2 s^2 + a1 s + a0: all a_i > 0 and a2 a1 > a0; b = alpha/m."),
     Exercise("pid-pd-error", "Steady-state error (m) of PD control (k_p = k_d = 40, k_i = 0) on the nominal vehicle, true current 0.5 m/s.",
              "number", _pd_error, "At equilibrium v = -v_c and the PD thrust equals the holding thrust T*."),
-    Exercise("bs-zeta-dot", "zeta' for zeta = -v_c - k_1 e (sympy, in k_1, v, v_c).",
-             "symbolic", _zeta_dot_expr, "e' = p' - p_r' = v + v_c, and v_c, p_r are constant."),
+    Exercise("bs-kick", "Backstepping (v_c = 0 believed and true): the thrust before saturation at t = 0 for a step "
+             "of size r from rest (p = v = 0), in m, alpha, k_1, k_2, r.",
+             "symbolic", _bs_kick, "At t = 0: e = -r, v = 0, so zeta = k_1 r and zeta' = 0; put them into the law.",
+             symbols=("m", "alpha", "k_1", "k_2", "r")),
     Exercise("bs-current-error", "Backstepping (k1 = 1, k2 = 2) believes v_c = 0; the true current is 0.5 m/s. Steady-state error (m)?",
              "number", _bs_error, "At equilibrium v = -v_c; substitute into zeta, zeta' and the law and solve for e."),
-    Exercise("fl-gains", "(k1, k2) for omega_n = 2 rad/s and damping ratio 0.7.",
-             "vector", (4.0, 2.8), "k1 = omega_n^2, k2 = 2 zeta omega_n."),
+    Exercise("fl-omega-max", "Feedback linearization with k_1 = omega_n^2 on the nominal vehicle (v_c = 0): the largest "
+             "omega_n (rad/s) for which a 1 m step from rest does not saturate the thrust at t = 0.",
+             "number", _fl_omega_max, "At t = 0, x_1 = -1 m and x_2 = 0, so nu = k_1 and T = m/alpha nu; compare with T_max."),
     Exercise("fl-current-error", "Feedback linearization (k1 = 1, k2 = 1.8) believes v_c = 0; true current 0.5 m/s. Steady-state error (m)?",
              "number", _fl_error, "x2 = v + v_c uses the believed current; at equilibrium nu must supply the missing thrust."),
     Exercise("smc-bound", "Ultimate bound on |e| (m) for eps = 0.05 m/s, k_s = 2 1/s (the notes' result).",
@@ -145,39 +202,432 @@ def check(name: str, answer) -> Feedback:
     """Check ``answer`` to exercise ``name``; never raises."""
     ex = EXERCISES.get(name) if isinstance(name, str) else None
     if ex is None:
-        return Feedback(str(name), "incorrect", f"no exercise called {name!r}; known: {', '.join(sorted(EXERCISES))}")
+        return Feedback(str(name) if isinstance(name, str) else type(name).__name__, "incorrect",
+                        f"no exercise called {_short(name)}; known: {', '.join(sorted(EXERCISES))}")
     if answer is None or answer is Ellipsis:
         return Feedback(name, "unanswered", "replace the placeholder ... with your answer and run the cell again")
+    if ex.kind == "symbolic" and not _have_sympy():
+        return Feedback(name, "unavailable", "this question needs sympy, which is not installed: "
+                        "pip install -e \".[notebooks]\" (or pip install sympy), then run the cell again")
     try:
         ok = _compare(ex, answer)
+    except Refused as exc:
+        return Feedback(name, "refused", f"{exc} Nothing was evaluated.")
     except Exception as exc:   # a student's answer may be anything; report, never raise
-        return Feedback(name, "incorrect", f"could not read that answer ({type(exc).__name__}: {exc}). Hint: {ex.hint}")
+        return Feedback(name, "incorrect", f"could not read that answer ({type(exc).__name__}: {_short(exc)}). "
+                        f"Hint: {ex.hint}")
     if ok:
         return Feedback(name, "correct", "well done")
     return Feedback(name, "incorrect", f"Hint: {ex.hint}")
 
 
+def _have_sympy() -> bool:
+    try:
+        import sympy  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _short(x, n=80) -> str:
+    try:
+        text = str(x)
+    except Exception:  # noqa: BLE001 - an object whose __str__ raises
+        text = f"<{type(x).__name__}>"
+    return text if len(text) <= n else text[:n - 3] + "..."
+
+
+# ---------------------------------------------------------------------------
+# Safe parsing of typed answers
+# ---------------------------------------------------------------------------
+_FUNCTIONS = ("sqrt", "Abs", "abs", "exp", "log", "sin", "cos", "tan", "atan", "sign")
+_CONSTANTS = ("pi",)
+_BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
+
+
+def _parse(text: str, symbols=(), allow_tuple=False):
+    """``text`` -> an :mod:`ast` tree made only of numbers, ``symbols``, arithmetic and whitelisted calls.
+
+    Raises :class:`Refused` with the reason otherwise; never evaluates anything.
+    """
+    if len(text) > MAX_ANSWER_CHARS:
+        raise Refused(f"the answer is {len(text)} characters long; at most {MAX_ANSWER_CHARS} are read.")
+    if "__" in text:
+        raise Refused("names with '__' are not allowed in an answer.")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as exc:
+        raise ValueError(f"not a formula: {exc.msg}") from None
+    nodes = list(ast.walk(tree))
+    if len(nodes) > MAX_NODES:
+        raise Refused(f"the formula has {len(nodes)} parts; at most {MAX_NODES} are read.")
+    if _power_growth(tree.body) > MAX_EXPONENT:
+        raise Refused(f"powers of powers multiply their exponents beyond {MAX_EXPONENT} "
+                      "(such numbers are too large to compute).")
+    allowed = set(symbols) | set(_FUNCTIONS) | set(_CONSTANTS)
+    for node in nodes:
+        if isinstance(node, (ast.Expression, ast.Load, ast.operator, ast.unaryop)):
+            if isinstance(node, ast.operator) and type(node) not in _BINOPS:
+                raise Refused(f"the operator {type(node).__name__} is not allowed; use + - * / ** and parentheses.")
+            continue
+        if isinstance(node, ast.BinOp):
+            if isinstance(node.op, ast.Pow):
+                _check_exponent(node.right)
+            continue
+        if isinstance(node, ast.UnaryOp):
+            if not isinstance(node.op, (ast.UAdd, ast.USub)):
+                raise Refused(f"the operator {type(node.op).__name__} is not allowed.")
+            continue
+        if isinstance(node, ast.Constant):
+            v = node.value
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise Refused(f"only numbers may appear as constants; got {_short(repr(v), 30)}.")
+            if abs(v) > MAX_LITERAL:
+                raise Refused(f"the number {_short(repr(v), 30)} is larger than {MAX_LITERAL:g}.")
+            continue
+        if isinstance(node, ast.Name):
+            if node.id not in allowed:
+                raise Refused(_unknown_name(node.id, symbols))
+            continue
+        if isinstance(node, ast.Call):
+            if not isinstance(node.func, ast.Name) or node.func.id not in _FUNCTIONS or node.keywords:
+                fname = node.func.id if isinstance(node.func, ast.Name) else "that call"
+                raise Refused(f"the function {fname} is not allowed; allowed: {', '.join(_FUNCTIONS)}.")
+            if len(node.args) != 1:
+                raise Refused(f"{node.func.id}() takes one argument.")
+            continue
+        if isinstance(node, (ast.Tuple, ast.List)) and allow_tuple and node is tree.body:
+            continue
+        raise Refused(f"{type(node).__name__} is not allowed in an answer (only numbers, "
+                      + (f"the symbols {', '.join(symbols)}, " if symbols else "")
+                      + "+ - * / ** and parentheses).")
+    return tree.body
+
+
+def _power_growth(node) -> float:
+    """Largest product of the exponents along a chain of nested powers, e.g. ``(9**9)**9`` -> 81."""
+    inner = max((_power_growth(child) for child in ast.iter_child_nodes(node)), default=1.0)
+    if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow):
+        _check_exponent(node.right)
+        c = abs(_const(node.right))
+        return max(c, 1.0) * max(_power_growth(node.left), 1.0)
+    return inner
+
+
+def _const(n):
+    """The value of a plain number, a signed one or a ratio of them; None for anything else."""
+    if isinstance(n, ast.Constant) and isinstance(n.value, (int, float)) and not isinstance(n.value, bool):
+        return float(n.value)
+    if isinstance(n, ast.UnaryOp) and isinstance(n.op, (ast.USub, ast.UAdd)):
+        c = _const(n.operand)
+        return None if c is None else (-c if isinstance(n.op, ast.USub) else c)
+    if isinstance(n, ast.BinOp) and isinstance(n.op, ast.Div):
+        a, b = _const(n.left), _const(n.right)
+        return None if a is None or b is None or b == 0 else a / b
+    return None
+
+
+def _check_exponent(node):
+    """An exponent must be a plain number (or a ratio of plain numbers) of magnitude <= MAX_EXPONENT."""
+    c = _const(node)
+    if c is None or abs(c) > MAX_EXPONENT:
+        raise Refused(f"an exponent must be a number of magnitude at most {MAX_EXPONENT} "
+                      "(powers such as 9**9**9 are too large to compute).")
+
+
+def _unknown_name(name, symbols):
+    close = difflib.get_close_matches(name, list(symbols) + list(_FUNCTIONS), n=1, cutoff=0.5)
+    if not close:   # kp for k_p: compare without underscores
+        bare = {s.replace("_", "").lower(): s for s in symbols}
+        if name.replace("_", "").lower() in bare:
+            close = [bare[name.replace("_", "").lower()]]
+    hint = f" (did you mean {close[0]}?)" if close else ""
+    known = f"the symbols of this question are {', '.join(symbols)}" if symbols else "this question takes a number"
+    return f"unknown name {name!r}{hint}; {known}."
+
+
+def _eval_number(node) -> float:
+    """Evaluate a checked tree to a float with Python floats (no sympy needed)."""
+    if isinstance(node, ast.Constant):
+        return float(node.value)
+    if isinstance(node, ast.Name):
+        if node.id == "pi":
+            return math.pi
+        raise Refused(_unknown_name(node.id, ()))
+    if isinstance(node, ast.UnaryOp):
+        x = _eval_number(node.operand)
+        return -x if isinstance(node.op, ast.USub) else x
+    if isinstance(node, ast.BinOp):
+        a, b = _eval_number(node.left), _eval_number(node.right)
+        try:
+            if isinstance(node.op, ast.Add):
+                return a + b
+            if isinstance(node.op, ast.Sub):
+                return a - b
+            if isinstance(node.op, ast.Mult):
+                return a * b
+            if isinstance(node.op, ast.Div):
+                return a / b
+            return float(a ** b)
+        except OverflowError:
+            raise Refused("the number is too large to compute.") from None
+        except TypeError:       # a negative base to a fractional power is complex
+            raise ValueError("the formula is not a real number") from None
+    if isinstance(node, ast.Call):
+        x = _eval_number(node.args[0])
+        f = {"sqrt": math.sqrt, "Abs": abs, "abs": abs, "exp": math.exp, "log": math.log, "sin": math.sin,
+             "cos": math.cos, "tan": math.tan, "atan": math.atan,
+             "sign": lambda y: math.copysign(1.0, y) if y else 0.0}[node.func.id]
+        try:
+            return float(f(x))
+        except OverflowError:
+            raise Refused("the number is too large to compute.") from None
+    raise ValueError("not a number")
+
+
+def _to_sympy(node, symbols: dict):
+    """Build a sympy expression from a checked tree (no eval, no sympify of text)."""
+    import sympy as sp
+    if isinstance(node, ast.Constant):
+        v = node.value
+        return sp.Integer(v) if isinstance(v, int) else sp.Float(v)
+    if isinstance(node, ast.Name):
+        return sp.pi if node.id == "pi" else symbols[node.id]
+    if isinstance(node, ast.UnaryOp):
+        x = _to_sympy(node.operand, symbols)
+        return -x if isinstance(node.op, ast.USub) else x
+    if isinstance(node, ast.BinOp):
+        a, b = _to_sympy(node.left, symbols), _to_sympy(node.right, symbols)
+        op = type(node.op)
+        if op is ast.Add:
+            return a + b
+        if op is ast.Sub:
+            return a - b
+        if op is ast.Mult:
+            return a * b
+        if op is ast.Div:
+            return a / b
+        return a ** b
+    if isinstance(node, ast.Call):
+        f = {"sqrt": sp.sqrt, "Abs": sp.Abs, "abs": sp.Abs, "exp": sp.exp, "log": sp.log, "sin": sp.sin,
+             "cos": sp.cos, "tan": sp.tan, "atan": sp.atan, "sign": sp.sign}[node.func.id]
+        return f(_to_sympy(node.args[0], symbols))
+    raise ValueError("not a formula")
+
+
+# ---------------------------------------------------------------------------
+# Reading answers of each kind
+# ---------------------------------------------------------------------------
+def _as_number(answer) -> float:
+    if isinstance(answer, (bool, np.bool_)):
+        raise Refused("True/False is not a number; give the value.")
+    if isinstance(answer, str):
+        return _eval_number(_parse(answer))
+    if isinstance(answer, np.ndarray):
+        if answer.size != 1:
+            raise ValueError(f"expected one number, got an array of shape {answer.shape}")
+        answer = answer.reshape(()).item()
+        return _as_number(answer)
+    if isinstance(answer, (list, tuple)):
+        if len(answer) != 1:
+            raise ValueError(f"expected one number, got {len(answer)} values")
+        return _as_number(answer[0])
+    if isinstance(answer, complex):
+        raise ValueError("expected a real number, got a complex one")
+    if isinstance(answer, numbers.Real):
+        return float(answer)
+    mod = type(answer).__module__ or ""
+    if mod.startswith("sympy"):
+        if getattr(answer, "free_symbols", None):
+            raise ValueError(f"expected a number, got an expression in {sorted(map(str, answer.free_symbols))}")
+        return float(answer)
+    raise TypeError(f"expected a number, got {type(answer).__name__}")
+
+
+def _as_vector(answer) -> np.ndarray:
+    if isinstance(answer, str):
+        node = _parse(answer, allow_tuple=True)
+        elts = node.elts if isinstance(node, (ast.Tuple, ast.List)) else [node]
+        return np.array([_eval_number(e) for e in elts])
+    if isinstance(answer, (bool, np.bool_)):
+        raise Refused("True/False is not a vector; give the numbers.")
+    arr = np.asarray(answer, dtype=object)
+    if arr.dtype == object and any(isinstance(x, (bool, np.bool_)) for x in arr.ravel()):
+        raise Refused("True/False is not a number; give the values.")
+    if np.asarray(answer).dtype == bool:
+        raise Refused("True/False is not a number; give the values.")
+    out = np.array([_as_number(x) for x in arr.ravel()], dtype=float)
+    if arr.ndim == 2 and 1 not in arr.shape:
+        raise ValueError(f"expected a vector, got a {arr.shape[0]}x{arr.shape[1]} matrix")
+    return out           # a (3, 1) column or a (1, 3) row counts as a vector
+
+
+def _norm_name(x) -> str:
+    """Class, controller object or string -> a comparable key (case, spaces, '-', '_' ignored)."""
+    if isinstance(x, type):
+        x = x.__name__
+    elif not isinstance(x, str):
+        from . import Controller
+        if isinstance(x, Controller):
+            x = type(x).__name__
+        else:
+            raise TypeError(f"expected a name or a class, got {type(x).__name__}")
+    return "".join(ch for ch in x.lower() if ch.isalnum())
+
+
+def _names(want) -> set:
+    return {_norm_name(w) for w in want}
+
+
+def _as_set(answer) -> set:
+    if isinstance(answer, str):
+        parts = [s for s in answer.replace(";", ",").split(",") if s.strip()]
+        if len(parts) < 2 and not answer.strip().startswith(("{", "[", "(")):
+            raise TypeError("give a set or list of names, e.g. {'PID', 'LQR'} or {uv.PID, uv.LQR}")
+        parts = [s.strip().strip("{}[]()'\" ") for s in parts]
+        return {_norm_name(s) for s in parts if s}
+    if isinstance(answer, dict) or not hasattr(answer, "__iter__"):
+        raise TypeError("give a set or list of names, e.g. {'PID', 'LQR'} or {uv.PID, uv.LQR}")
+    return {_norm_name(x) for x in answer}
+
+
+def _sym_table(ex):
+    import sympy as sp
+    return {n: sp.Symbol(n, real=True) for n in ex.symbols}
+
+
+def _as_expr(ex, answer):
+    import sympy as sp
+    table = _sym_table(ex)
+    if isinstance(answer, str):
+        return _to_sympy(_parse(answer, ex.symbols), table)
+    if isinstance(answer, (bool, np.bool_)):
+        raise Refused("True/False is not an expression.")
+    if isinstance(answer, numbers.Number) and not isinstance(answer, complex):
+        return sp.Float(float(answer))
+    if not isinstance(answer, sp.Expr):
+        raise TypeError(f"expected a sympy expression (or a string), got {type(answer).__name__}")
+    if sp.count_ops(answer) > MAX_NODES:
+        raise Refused(f"the expression has more than {MAX_NODES} operations.")
+    unknown = sorted(s.name for s in answer.free_symbols if s.name not in table)
+    if unknown:
+        raise Refused(_unknown_name(unknown[0], ex.symbols))
+    # a student's symbols may carry other assumptions (positive=True): match them by name
+    return answer.xreplace({s: table[s.name] for s in answer.free_symbols})
+
+
+def _same_expression(ex, got, want, points=8) -> bool:
+    """``got == want`` at random points (symbols in [0.3, 2.5] with random signs for states)."""
+    import sympy as sp
+    table = _sym_table(ex)
+    rng = np.random.default_rng(2024)
+    for _ in range(points):
+        vals = {s: sp.Float(float(rng.uniform(0.3, 2.5))) for s in table.values()}
+        a, b = got.xreplace(vals).evalf(30), want.xreplace(vals).evalf(30)
+        if not (a.is_number and b.is_number):
+            return False
+        try:
+            a, b = complex(a), complex(b)
+        except (TypeError, ValueError):
+            return False
+        if not (np.isfinite(a) and abs(a - b) <= ex.rtol * max(abs(b), 1e-9) + 1e-12):
+            return False
+    return True
+
+
 def _compare(ex: Exercise, answer) -> bool:
     want = ex.value()
     if ex.kind == "number":
-        a = float(answer)
+        a = _as_number(answer)
         return bool(np.isfinite(a) and np.isclose(a, float(want), rtol=ex.rtol, atol=1e-9))
     if ex.kind == "vector":
-        a = np.asarray(answer, dtype=float)
-        w = np.asarray(want, dtype=float)
-        return a.shape == w.shape and bool(np.allclose(a, w, rtol=ex.rtol, atol=1e-9))
+        a = _as_vector(answer)
+        w = np.asarray(want, dtype=float).ravel()
+        return a.shape == w.shape and bool(np.all(np.isfinite(a))) and bool(np.allclose(a, w, rtol=ex.rtol, atol=1e-9))
     if ex.kind == "set":
-        if isinstance(answer, str):
-            raise TypeError("give a set or list of names, e.g. {'PID', 'LQR'}")
-        return {str(x).strip() for x in answer} == set(want)
+        return _as_set(answer) == _names(want)
     if ex.kind == "name":
-        name = getattr(answer, "__name__", answer)
-        return str(name).strip().replace(" ", "").lower() == str(want).replace(" ", "").lower()
+        return _norm_name(answer.strip() if isinstance(answer, str) else answer) == _norm_name(want)
     if ex.kind == "symbolic":
-        import sympy as sp
-        by_name = {str(s): s for s in _symbols()}
-        expr = sp.sympify(answer, locals=by_name)
-        # a student's symbols may carry other assumptions (positive=True): match them by name
-        expr = expr.subs({s: by_name[s.name] for s in expr.free_symbols if s.name in by_name})
-        return sp.simplify(expr - want) == 0
+        return _same_expression(ex, _as_expr(ex, answer), want)
     raise ValueError(ex.kind)
+
+
+# ---------------------------------------------------------------------------
+# Homework helpers: check a student's controller by what it does
+# ---------------------------------------------------------------------------
+PROTOCOL = ("Ts", "reset", "update", "signals")
+
+
+def protocol_problems(ctrl) -> list:
+    """What ``ctrl`` lacks to run in :func:`uuvlib.simulate` (empty list: nothing).
+
+    The protocol: a ``Ts`` attribute (float > 0, s), ``reset()`` (clear the memory),
+    ``update(x, r) -> T`` with ``x = (p, v)``, and a ``signals`` dict (internal
+    signals to record, may be empty).  Subclassing :class:`uuvlib.Controller`
+    provides all four; you write ``update`` (and ``reset`` if the law has memory).
+    """
+    problems = []
+    Ts = getattr(ctrl, "Ts", None)
+    if not isinstance(Ts, numbers.Real) or isinstance(Ts, bool) or not Ts > 0:
+        problems.append("Ts (the sample period, a float > 0 in s)")
+    for meth in ("reset", "update"):
+        if not callable(getattr(ctrl, meth, None)):
+            problems.append(f"{meth}()")
+    if not isinstance(getattr(ctrl, "signals", None), dict):
+        problems.append("signals (a dict, may be empty)")
+    return problems
+
+
+def random_states(n=200, seed=0, p=3.0, v=1.5, r=3.0) -> np.ndarray:
+    """``(n, 3)`` random ``(p, v, r)``: ``p, r`` uniform in ``+-p``, ``+-r`` m, ``v`` in ``+-v`` m/s."""
+    rng = np.random.default_rng(seed)
+    return np.column_stack([rng.uniform(-p, p, n), rng.uniform(-v, v, n), rng.uniform(-r, r, n)])
+
+
+def thrusts(make, states, reset_each=True) -> np.ndarray:
+    """``update((p, v), r)`` of ``make()`` on each row of ``states``, one float call at a time.
+
+    ``reset_each``: a fresh ``reset()`` before each state (a memoryless law); otherwise the
+    states are a sequence fed to one controller (laws with memory).
+    """
+    ctrl = make()
+    ctrl.reset()
+    out = np.empty(len(states))
+    for i, (p, v, r) in enumerate(states):
+        if reset_each:
+            ctrl.reset()
+        out[i] = float(ctrl.update((float(p), float(v)), float(r)))
+    return out
+
+
+def assert_same_law(got, want, states, what="your law", variants=None, atol=1e-6, rtol=1e-6):
+    """Raise an AssertionError naming the mechanism if ``got`` differs from ``want``.
+
+    ``variants``: ``{message: thrusts of a known wrong law}``; if ``got`` matches one of
+    them, its message (the mechanism) is part of the error.  The expected values
+    themselves are never printed, only the size of the difference and where it is.
+    """
+    got, want = np.asarray(got, dtype=float), np.asarray(want, dtype=float)
+    bad = ~np.isclose(got, want, atol=atol, rtol=rtol)
+    if not np.any(bad):
+        return
+    for message, alt in (variants or {}).items():
+        if np.allclose(got, np.asarray(alt, dtype=float), atol=atol, rtol=rtol):
+            raise AssertionError(f"{what}: {message}")
+    i = int(np.argmax(np.where(bad, np.abs(got - want), -1.0)))
+    p, v, r = states[i]
+    raise AssertionError(f"{what} differs from the derived law on {int(bad.sum())} of {bad.size} test states; "
+                         f"e.g. at p = {p:.3f} m, v = {v:.3f} m/s, r = {r:.3f} m it is off by "
+                         f"{abs(got[i] - want[i]):.3g} N")
+
+
+def run_corners(make, reference=1.0, t_final=20.0, v_c=0.0, spread=0.2, **simulate_kwargs):
+    """Run ``make()`` on each of the 16 corners one vehicle at a time (floats in ``update``).
+
+    Returns the list of 16 :class:`~uuvlib.simulate.SimResult` s; the true current is ``v_c``.
+    """
+    from . import simulate
+    corners = _nom().replace(v_c=v_c).corners(spread)
+    return [simulate(make(), corners[k], reference=reference, t_final=t_final, **simulate_kwargs)
+            for k in range(corners.n)]
