@@ -176,6 +176,36 @@ def api_page() -> str:
     return "\n".join(parts)
 
 
+MD_LINK = re.compile(r"(?<!!)\[([^\]]+)\]\(([^)\s]+)\)")
+
+
+def _book_pages() -> set[Path]:
+    """Repository files that become pages of the book (resolved paths)."""
+    pages = {(REPO / "ERRATA.md").resolve(), (REPO / "homework" / "README.md").resolve()}
+    pages |= {p.resolve() for p in (REPO / "notebooks").glob("*.ipynb")}
+    return pages
+
+
+def localize_links(md: str, where: Path) -> str:
+    """Markdown ``md`` from repository file ``where`` with its links to repository files that are not
+    pages of the book turned into plain text naming the file (the book has no copy to link to)."""
+    pages = _book_pages()
+
+    def fix(m):
+        text, target = m.group(1), m.group(2)
+        if re.match(r"^[a-z][a-z0-9+.-]*:", target, re.I) or target.startswith("#"):
+            return m.group(0)                         # a URL, mailto: or an anchor in the same page
+        path = (where.parent / target.split("#", 1)[0]).resolve()
+        if path in pages:
+            return m.group(0)
+        try:
+            rel = path.relative_to(REPO.resolve()).as_posix()
+        except ValueError:
+            rel = target
+        return f"{text} (repository: `{rel}`)"
+    return MD_LINK.sub(fix, md)
+
+
 def stage(src: Path, cache_dir: Path | None, log=print) -> None:
     """Lay out the book's sources in ``src`` (emptied first)."""
     import nbformat
@@ -186,11 +216,13 @@ def stage(src: Path, cache_dir: Path | None, log=print) -> None:
     for md in sorted(DOCS.glob("*.md")):
         shutil.copy2(md, src / md.name)
     (src / "api.md").write_text(api_page(), encoding="utf-8")
-    shutil.copy2(REPO / "ERRATA.md", src / "ERRATA.md")
+    errata = REPO / "ERRATA.md"
+    (src / "ERRATA.md").write_text(localize_links(errata.read_text(encoding="utf-8"), errata), encoding="utf-8")
     hw = REPO / "homework" / "README.md"
     (src / "homework").mkdir()
     if hw.exists():
-        shutil.copy2(hw, src / "homework" / "README.md")
+        (src / "homework" / "README.md").write_text(localize_links(hw.read_text(encoding="utf-8"), hw),
+                                                    encoding="utf-8")
     else:
         (src / "homework" / "README.md").write_text(
             "# Homework\n\nThe homework overview (`homework/README.md`) was not in the repository when this "

@@ -29,10 +29,17 @@ def _load_builder():
 def built_book(tmp_path_factory) -> Path:
     """The site's directory, built at most once per session (shared with the browser test)."""
     out = tmp_path_factory.getbasetemp() / "book" / "html"
-    done = out.parent / "BUILT"
+    done, failed = out.parent / "BUILT", out.parent / "FAILED"
+    if failed.exists():       # built once per session: a failed build is not retried by the next test
+        pytest.fail(f"the book did not build (see the first test that tried):\n{failed.read_text()[-3000:]}",
+                    pytrace=False)
     if not done.exists():
         out.parent.mkdir(parents=True, exist_ok=True)
-        _load_builder().build(out, cache_dir=None)
+        try:
+            _load_builder().build(out, cache_dir=None)
+        except Exception as exc:
+            failed.write_text(str(exc))
+            raise
         done.write_text("ok")
     return out
 
