@@ -331,7 +331,8 @@ class StepFigure:
 
     @staticmethod
     def _sticky_ylim(ax, arrays):
-        """Keep the y-limits while the data fit and fill at least 30 % of them; else rescale (8 % margin).
+        """Keep the y-limits while the data fit and fill at least 30 % of them; else rescale (6 % margin,
+        20 % on a side where the data outgrew the old limits).
 
         Only the data, the envelope and the reference count: bounds such as +-T_max are drawn but do
         not set the scale (a 1 N thrust is not shown on a +-50 N axis).  Returns True if rescaled.
@@ -351,8 +352,11 @@ class StepFigure:
         cur_lo, cur_hi = ax.get_ylim()
         if cur_lo <= lo and hi <= cur_hi and span >= 0.3 * (cur_hi - cur_lo):
             return False
-        # some headroom: a slider drag that grows the data a little does not rescale (a full redraw) each time
-        ax.set_ylim(lo - 0.08 * span, hi + 0.08 * span)
+        # headroom on the side that grew: a drag that grows the data a little does not rescale (a full
+        # redraw of axes and ticks) on every step
+        grow_lo = lo < cur_lo and span >= 0.3 * (cur_hi - cur_lo)
+        grow_hi = hi > cur_hi and span >= 0.3 * (cur_hi - cur_lo)
+        ax.set_ylim(lo - (0.2 if grow_lo else 0.06) * span, hi + (0.2 if grow_hi else 0.06) * span)
         return True
 
     # -- drawing

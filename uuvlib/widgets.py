@@ -113,6 +113,11 @@ PLANT_SLIDERS = (
     Slider("step", "step r [m]", -20.0, 20.0, 0.5, 1.0),
 )
 
+#: The sensor-noise slider: a multiple of (1 cm, 2 cm/s), white noise at Ts on what the controller reads.
+NOISE_SLIDER = Slider("noise", "sensor noise [× (1 cm, 2 cm/s)]", 0.0, 5.0, 0.1, 0.0)
+NOISE_UNIT = (0.01, 0.02)     # m, m/s at noise = 1
+NOISE_SEED = 2024             # fixed: the same slider values redraw the same run
+
 #: Extra panel per chapter: what that chapter is about.
 DEFAULT_PANELS = {
     PID: ("p", "v", "thrust", "integrator"),
@@ -216,8 +221,11 @@ class StepExplorer:
 
     Attributes
     ----------
-    sliders : dict name -> slider (gains first, then the plant's)
+    sliders : dict name -> slider (gains first, then the plant's, then "noise")
     band_toggle : ipywidgets.Checkbox
+    pdot_toggle : ipywidgets.Dropdown or None
+        ``pdot="model"`` / ``"measured"`` for the laws that have it (Backstepping,
+        FeedbackLinearization, SlidingMode), unless ``fixed`` sets it.
     figure : StepFigure
     readout : ipywidgets.HTML with the metrics table, or the error message
     result : the last SimResult (None after an error)
@@ -265,7 +273,21 @@ class StepExplorer:
         self.model.corners(spread)          # checks spread
         self.spread = float(spread)
         self.fixed = dict(fixed or {})
-        self.sliders = {s.name: make_slider(s, continuous_update) for s in self.gain_specs + PLANT_SLIDERS}
+        self.sliders = {s.name: make_slider(s, continuous_update)
+                        for s in self.gain_specs + PLANT_SLIDERS + (NOISE_SLIDER,)}
+        # ė from the model (v + believed v_c) or measured (a dirty derivative of p), where the law has both
+        import inspect
+
+        self.pdot_toggle = None
+        try:
+            takes_pdot = "pdot" in inspect.signature(controller_cls.__init__).parameters
+        except (TypeError, ValueError):
+            takes_pdot = False
+        if takes_pdot and "pdot" not in self.fixed:
+            self.pdot_toggle = W.Dropdown(options=[("v + believed v_c (model)", "model"),
+                                                   ("dirty derivative of p (measured)", "measured")],
+                                          value="model", description="ṗ in the law from",
+                                          style={"description_width": "42%"}, layout=W.Layout(width="100%"))
         default_panels = _lookup(DEFAULT_PANELS, controller_cls) or ("p", "v", "thrust")
         self.figure = StepFigure(panels or default_panels, figsize=figsize)
         self.readout = W.HTML(layout=W.Layout(width="100%"))
@@ -286,6 +308,8 @@ class StepExplorer:
         for s in self.sliders.values():
             s.observe(self._on_change, names="value")
         self.band_toggle.observe(self._on_change, names="value")
+        if self.pdot_toggle is not None:
+            self.pdot_toggle.observe(self._on_change, names="value")
         self.widget = self._layout(W, figsize)
         self.refresh()
 
@@ -315,7 +339,9 @@ class StepExplorer:
         for i, t in enumerate(titles):
             fold.set_title(i, t)
         self.accordion = fold
-        controls = W.VBox([gains, fold, self.band_toggle], layout=W.Layout(width="100%"))
+        extra = [self.pdot_toggle] if self.pdot_toggle is not None else []
+        controls = W.VBox([gains] + extra + [self.sliders["noise"], fold, self.band_toggle],
+                          layout=W.Layout(width="100%"))
         controls.add_class("uuv-controls")
         dpi = self.figure.fig.dpi
         fig_w = int(round(figsize[0] * dpi))
@@ -349,13 +375,16 @@ class StepExplorer:
         return {k: float(s.value) for k, s in self.sliders.items()}
 
     def values_default(self) -> dict:
-        return {s.name: (10 ** s.default if s.log else s.default) for s in self.gain_specs + PLANT_SLIDERS}
+        return {s.name: (10 ** s.default if s.log else s.default)
+                for s in self.gain_specs + PLANT_SLIDERS + (NOISE_SLIDER,)}
 
     def build(self, values=None):
         """``(controller, plant, step)`` for the slider ``values`` (default: the current ones)."""
         v = self.values() if values is None else values
         model = self.model.replace(v_c=v["v_c_hat"], T_max=v["T_max"])
         gains = self._to_kwargs({s.name: v[s.name] for s in self.gain_specs})
+        if self.pdot_toggle is not None:
+            gains["pdot"] = self.pdot_toggle.value
         ctrl = self.controller_cls(model, self.Ts, **gains, **self.fixed)
         base = self.model
         plant = base.replace(m=base.m * (1 + v["dm"] / 100), mu1=base.mu1 * (1 + v["dmu1"] / 100),
@@ -368,14 +397,26 @@ class StepExplorer:
         v = self.values() if values is None else values
         return self.model.replace(v_c=v["v_c"], T_max=v["T_max"]).corners(self.spread)
 
+    def noise(self, values=None):
+        """``simulate``'s ``noise=`` for the slider values: ``None`` or ``noise x (1 cm, 2 cm/s)``."""
+        v = self.values() if values is None else values
+        k = float(v.get("noise", 0.0))
+        return None if k <= 0.0 else (k * NOISE_UNIT[0], k * NOISE_UNIT[1])
+
+    def _simulate(self, ctrl, plant, step, values):
+        noise = self.noise(values)
+        if noise is None:
+            return simulate(ctrl, plant, reference=step, t_final=self.t_final)
+        return simulate(ctrl, plant, reference=step, t_final=self.t_final, noise=noise, seed=NOISE_SEED)
+
     def run(self, values=None):
         ctrl, plant, step = self.build(values)
-        return simulate(ctrl, plant, reference=step, t_final=self.t_final)
+        return self._simulate(ctrl, plant, step, values)
 
     def run_band(self, values=None):
         """One batch ``simulate`` of the corners (arrays (16, k)) with the sliders' controller."""
         ctrl, _, step = self.build(values)
-        return simulate(ctrl, self.corners(values), reference=step, t_final=self.t_final)
+        return self._simulate(ctrl, self.corners(values), step, values)
 
     def refresh(self):
         """Re-simulate with the current values and update the figure and readout."""
