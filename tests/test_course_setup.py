@@ -180,3 +180,17 @@ def test_course_lab_settings_are_valid_values_of_jupyterlab_schemas():
             assert prop["type"] == type(value).__name__.replace("bool", "boolean"), (plugin, key, prop)
     viewers = overrides["@jupyterlab/docmanager-extension:plugin"]["defaultViewers"]
     assert viewers == {"markdown": "Markdown Preview"}
+
+
+def test_ci_runs_the_suite_on_the_oldest_and_newest_python_the_project_claims():
+    text = (ROOT / "pyproject.toml").read_text()
+    spec = re.search(r'^requires-python\s*=\s*"([^"]+)"', text, re.M).group(1)
+    low = re.search(r">=\s*3\.(\d+)", spec)
+    high = re.search(r"<\s*3\.(\d+)", spec)
+    assert low and high, f"requires-python {spec!r} must give both ends of what is tested"
+    oldest, newest = f"3.{low.group(1)}", f"3.{int(high.group(1)) - 1}"
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert "${UUVLIB_CI_PYTHONS-" + f"{oldest} {newest}" + "}" in ci
+    for v in range(int(low.group(1)), int(high.group(1))):
+        assert f"Python :: 3.{v}" in text
+    assert f"Python {oldest}–{newest}" in (ROOT / "README.md").read_text(encoding="utf-8")
