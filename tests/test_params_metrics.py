@@ -69,3 +69,52 @@ def test_batch_metrics_are_arrays(corners_current):
     res = uv.simulate(uv.PID(uv.VehicleParams()), corners_current, 1.0, t_final=40.0)
     m = res.metrics()
     assert m.settling_time.shape == (16,) and m.settled.dtype == bool
+
+
+# -- what the metrics say when a run has not settled (issue 10, items 1 and 5)
+def test_peak_to_peak_is_batch_aware_and_zero_at_rest():
+    nom = uv.VehicleParams()
+    res = uv.simulate(uv.PID(nom), nom, 1.0, t_final=30.0)
+    assert uv.metrics.peak_to_peak(res) < 0.01              # at rest: well inside the 2 % band
+    batch = uv.simulate(uv.PID(nom), nom.corners(), 1.0, t_final=30.0)
+    ptp = uv.metrics.peak_to_peak(batch)
+    assert ptp.shape == (16,) and np.all(ptp < 0.02)
+    assert uv.metrics.peak_to_peak(res, tail=1.0) == pytest.approx(res.p.max() - res.p.min())
+    with pytest.raises(ValueError, match="tail"):
+        uv.metrics.peak_to_peak(res, tail=0.0)
+
+
+def test_a_pure_offset_is_not_an_overshoot():
+    """PD (k_i = 0) in a 0.5 m/s current rests 0.725 m past the reference: state "offset", not 72.5 % overshoot."""
+    nom = uv.VehicleParams()
+    res = uv.simulate(uv.PID(nom, ki=0.0), nom.replace(v_c=0.5), 1.0, t_final=30.0)
+    m = res.metrics()
+    assert m.state == "offset" and not m.settled
+    assert m.steady_state_error == pytest.approx(0.725, abs=0.01)
+    assert m.overshoot < 1.0
+    assert "did not settle" in m.summary() and "offset" in m.summary()
+
+
+def test_a_limit_cycle_has_no_steady_state_error():
+    """Feedback linearization on mu1, mu2 -20 %, alpha +20 % in 0.8 m/s (issue 10's table: p-p 1.21 m)."""
+    nom = uv.VehicleParams()
+    truth = nom.replace(mu1=20.0, mu2=12.0, alpha=0.96, v_c=0.8)
+    m = uv.simulate(uv.FeedbackLinearization(nom), truth, 1.0, t_final=150.0).metrics()
+    assert m.state == "limit cycle" and not m.settled
+    assert np.isnan(m.steady_state_error) and np.isnan(m.overshoot)
+    assert m.peak_to_peak == pytest.approx(1.21, abs=0.05)
+    assert "limit cycle (p-p 1.21 m)" in m.verdict()
+
+
+def test_a_runaway_is_moving_not_a_limit_cycle():
+    nom = uv.VehicleParams()
+    m = uv.simulate(uv.PID(nom), nom.replace(v_c=2.0), 1.0, t_final=30.0).metrics()
+    assert m.state == "moving" and np.isnan(m.steady_state_error)
+
+
+def test_batch_metrics_give_a_state_per_vehicle():
+    nom = uv.VehicleParams()
+    truth = nom.replace(v_c=0.5).corners()
+    m = uv.simulate(uv.PID(nom, ki=0.0), truth, 1.0, t_final=30.0).metrics()
+    assert m.state.shape == (16,) and set(m.state) == {"offset"}
+    assert np.all(m.overshoot < 5.0)

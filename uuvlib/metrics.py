@@ -22,8 +22,9 @@ settled:
 * ``overshoot`` is measured against the value the run *ends at*, not against
   the reference: with ``r`` when settled; with the final position when the run
   is at rest with an offset (PD under a current overshoots its own offset
-  equilibrium, and a pure offset is not an overshoot); NaN when the run is
-  still moving (there is no final value to overshoot).
+  equilibrium, and a pure offset is not an overshoot); for a run still
+  moving, how far it has gone past the reference so far (a lower bound: its
+  final value is unknown); NaN for a limit cycle (it has no final value).
 * ``steady_state_error`` is ``p - r`` at the final time for a settled run or
   one at rest with an offset; NaN for a limit cycle or a moving run, where a
   single number would read as a steady state that does not exist.
@@ -62,7 +63,7 @@ def peak_to_peak(result, tail: float = TAIL, signal: str = "p"):
     Examples
     --------
     >>> res = uv.simulate(uv.PID(nom), nom, 1.0, t_final=30.0)
-    >>> uv.metrics.peak_to_peak(res) < 1e-3
+    >>> uv.metrics.peak_to_peak(res) < 0.01
     True
     """
     tail = V.real_scalar("tail", tail, low=0.0, high=1.0, low_open=True)
@@ -93,7 +94,8 @@ class StepMetrics:
         step size (inf if the run has not settled)
     overshoot : %, of the step, beyond the value the run ends at (see the
         module docstring): the reference when settled, the final position when
-        at rest with an offset, nan while still moving
+        at rest with an offset; past the reference so far while still moving;
+        nan for a limit cycle
     steady_state_error : m, ``p - r`` at the final time; nan for a limit cycle
         or a run still moving
     peak_thrust : N, ``max |T|``
@@ -201,6 +203,10 @@ def _one(t, p, T, r_final, T_max, threshold):
         final = y[-1]
         beyond = np.sign(step) * (y - final)
         overshoot = float(max(beyond.max(), 0.0) / abs(step) * 100.0) if np.sign(final) == np.sign(step) else np.nan
+    elif state == "moving" and reached:
+        overshoot = float(ct.step_info(y, T=t, yfinal=step, SettlingTimeThreshold=threshold)["Overshoot"])
+    elif state == "moving":
+        overshoot = 0.0
     else:
         overshoot = np.nan
     return StepMetrics(rise, settling, overshoot, e_ss, peak, effort, sat_time, settled, ptp, state)

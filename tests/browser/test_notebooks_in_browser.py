@@ -9,7 +9,8 @@ kernel is idle, then check that
 * every ipympl figure has a drawn canvas; where the notebook uses ``StepExplorer``, sliders,
   a canvas and a metrics readout are rendered,
 * for every ``StepExplorer`` on the page: moving its first slider with the keyboard re-simulates,
-  i.e. the canvas pixels and the metrics readout ("rise ... | settling ...") both change, and no
+  i.e. the canvas pixels and the metrics readout (the ``.uuv-readout`` table: rise, end state, ...)
+  both change, and no
   exception reaches the kernel's output or the server log meanwhile.
 
 Screenshots go to ``artifacts/browser/<notebook>-explorer<i>-{before,after}.png`` (and
@@ -25,6 +26,7 @@ import re
 import time
 
 import pytest
+from labtools import wait_for_kernel
 
 pytestmark = pytest.mark.browser
 
@@ -126,7 +128,7 @@ JS_MARK_EXPLORERS = JS_FIND + """
   return outs.map((o, i) => {
     o.setAttribute('data-uuv-explorer', String(i));
     const html = Array.from(o.querySelectorAll('.widget-html'));
-    const readout = html.find(h => h.innerText.trim().startsWith('rise'));
+    const readout = o.querySelector('.uuv-readout') || html.find(h => /\brise\b/.test(h.innerText));
     if (readout) readout.setAttribute('data-uuv-readout', '');
     return {readout: readout ? readout.innerText.trim() : html.map(h => h.innerText.trim()).join(' / ')};
   });
@@ -249,7 +251,7 @@ def _exercise_explorer(page, idx, stem, artifacts):
     after_png = _stable_screenshot(canvas, f"explorer {idx} after the move")
     _save_shot(out, after_png, artifacts / f"{stem}-explorer{idx}-after.png")
     _check(_png_hash(after_png) != _png_hash(before_png), f"explorer {idx}: figure did not change")
-    _check(after_text != before_text and after_text.startswith("rise"),
+    _check(after_text != before_text and "rise" in after_text,
            f"explorer {idx}: readout {before_text!r} -> {after_text!r}")
     return {"slider": f"{before_value} -> {after_value}", "readout_before": before_text,
             "readout_after": after_text}
@@ -268,7 +270,7 @@ def test_notebook_runs_and_widgets_respond(notebook, page, lab, artifacts):
         page.wait_for_function("() => window.jupyterapp !== undefined", timeout=120_000)
         page.evaluate(JS_OPEN, notebook.name)
         args = {"path": notebook.name, "skipTags": list(SKIP_TAGS)}
-        _wait(page, lambda: page.evaluate(JS_STATE, args)["kernel"] == "idle", RUN_TIMEOUT, "the kernel to start")
+        wait_for_kernel(page, JS_STATE, args)
         mode = page.evaluate(JS_RUN, args)
 
         def finished():
@@ -309,7 +311,7 @@ def test_notebook_runs_and_widgets_respond(notebook, page, lab, artifacts):
         page.screenshot(path=str(artifacts / f"{stem}-page.png"))
 
         explorers = page.evaluate(JS_MARK_EXPLORERS, notebook.name)
-        live = [i for i, e in enumerate(explorers) if e["readout"].startswith("rise")]
+        live = [i for i, e in enumerate(explorers) if "rise" in e["readout"]]
         if "StepExplorer" in source:
             _check(state["sliders"] > 0, "no slider (.widget-slider) rendered")
             _check(state["canvases"] > 0, "no live figure (.jupyter-matplotlib canvas) rendered")
