@@ -128,6 +128,9 @@ DEFAULT_PANELS = {
     MRAC: ("p", "thrust", "x_ref", "theta_hat"),
 }
 
+#: How long a slider value from the browser waits for the next one before it is simulated (s).
+COALESCE_S = 0.003
+
 #: Width (px) of the column of sliders and readout.
 CONTROLS_WIDTH = 310
 
@@ -489,7 +492,8 @@ class StepExplorer:
                 loop = None
             if loop is not None:
                 self._pending = True
-                loop.call_soon(self._flush)
+                # a few ms: the messages already waiting are read first, and only the last value is simulated
+                loop.call_later(COALESCE_S, self._flush)
                 return
         self.refresh()
 

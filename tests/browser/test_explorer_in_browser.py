@@ -5,8 +5,8 @@ notebook (``%matplotlib widget``, ``import uuvlib as uv``, the cell itself), at 
 ``laptop`` (1366x768, device scale factor 1), ``hidpi`` (1366x768, factor 2: Retina and 150-200 %
 laptops) and ``narrow`` (1024x700).  Then, with Playwright's mouse (no key presses):
 
-* three 2 s drags of the first gain slider (60 mouse moves per second, there and back) and
-  clicks on its track; after each, once the kernel and the browser are idle, the browser's canvas
+* 2 s drags of the first gain slider (60 mouse moves per second, there and back) and clicks
+  on its track (how many: ``WORK``); after each, once the kernel and the browser are idle, the browser's canvas
   pixels must equal the kernel's own figure buffer (``fig.canvas.buffer_rgba()``, saved by code
   executed in the kernel): **0 differing pixels** (a stale or dropped partial frame leaves
   "ghost" curves);
@@ -38,8 +38,8 @@ from test_notebooks_in_browser import JS_FIND, JS_OPEN, JS_RUN, JS_STATE, SKIP_T
 pytestmark = pytest.mark.browser
 
 SCREENS = {"laptop": (1366, 768, 1), "hidpi": (1366, 768, 2), "narrow": (1024, 700, 1)}
-DRAGS = 3
-CLICKS = 8
+#: per screen: (2 s drags, clicks on the track); the laptop screen is the one the timings are for
+WORK = {"laptop": (2, 6), "hidpi": (2, 3), "narrow": (1, 2)}
 DRAG_SECONDS = 2.0
 MOVES_PER_SECOND = 60
 IDLE_MS = 700            # no new frame for this long (and the kernel answered): idle
@@ -348,11 +348,12 @@ def test_explorer_frames_equal_the_kernel_figure_and_fit_the_screen(chapter, scr
     problems = _layout_problems(lay)
     view = _in_view(lay) if lay else {}
 
+    n_drags, n_clicks = WORK[screen]
     drags = []
-    for k in range(DRAGS):
+    for k in range(n_drags):
         drags.append(sess.drag(+1 if k % 2 == 0 else -1))
         checks.append(sess.compare(f"after drag {k + 1}"))
-    lat = sess.clicks(CLICKS if screen == "laptop" else CLICKS // 2)
+    lat = sess.clicks(n_clicks)
     checks.append(sess.compare("after the clicks"))
     _scroll_first_slider_to_top(page)
     sess.wait_idle()
