@@ -49,8 +49,12 @@ def test_notes_antiwindup_sign_winds_up_ours_does_not(C, corners_current):
     none = uv.simulate(C(NOM, antiwindup="none"), corners_current, 20.0, t_final=80.0)
     assert np.abs(ours.e[:, -1]).max() < 1e-2
     assert np.abs(notes.e[:, -1]).max() > 1.0
-    # back-calculation also beats no anti-windup on overshoot
-    assert np.max(ours.metrics().overshoot) < np.max(none.metrics().overshoot)
+    # back-calculation also beats no anti-windup on overshoot: the peak past the 20 m target (the plain
+    # integrator may still be ringing at 80 s, so this reads the peak itself, not a settled-run metric)
+    def peak_past_target(res):
+        return np.max(res.p - 20.0)
+    assert peak_past_target(ours) < peak_past_target(none)
+    assert peak_past_target(none) > 1.0          # without anti-windup the wound-up integrator overshoots by metres
 
 
 def test_notes_speed_gate_disables_integration_at_station_keeping():

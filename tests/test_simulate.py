@@ -164,3 +164,78 @@ def test_reference_callable_and_square_wave():
     sq = uv.square_wave(2.0, 10.0)
     res = uv.simulate(uv.PID(nom), nom, sq, t_final=12.0)
     assert res.r[0] == 2.0 and res.r[600] == -2.0 and res.r[1100] == 2.0
+
+
+# --------------------------------------------------------------------------- issue 14: nothing silently wrong
+def test_record_every_keeps_the_final_sample():
+    nom = uv.VehicleParams()
+    res = uv.simulate(uv.PID(nom), nom, 20.0, t_final=25.0, record_every=1000)
+    np.testing.assert_allclose(res.t, [0.0, 10.0, 20.0, 25.0])
+    full = uv.simulate(uv.PID(nom), nom, 20.0, t_final=25.0)
+    assert res.p[-1] == full.p[-1] and res.r[-1] == full.r[-1]
+
+
+def test_effort_and_saturated_time_are_counted_at_the_full_rate_whatever_the_decimation():
+    nom = uv.VehicleParams()
+    full = uv.simulate(uv.PID(nom), nom, 20.0, t_final=25.0)
+    thin = uv.simulate(uv.PID(nom), nom, 20.0, t_final=25.0, record_every=499)
+    assert full.saturated_time > 10.0                  # the 20 m step saturates for seconds
+    assert thin.saturated_time == pytest.approx(full.saturated_time, abs=1e-9)
+    assert thin.thrust_effort == pytest.approx(full.thrust_effort, rel=1e-12)
+    # and they are what the full-rate samples say: |T_k| held over [k Ts, (k+1) Ts) for k = 0 .. N-1
+    T = full.thrust[:-1]
+    assert full.thrust_effort == pytest.approx(np.sum(np.abs(T)) * 0.01, rel=1e-12)
+    assert full.saturated_time == pytest.approx(np.sum(np.abs(T) >= nom.T_max * (1 - 1e-9)) * 0.01, abs=1e-9)
+
+
+def test_t_final_that_is_not_a_whole_number_of_samples_is_refused_not_truncated():
+    nom = uv.VehicleParams()
+    with pytest.raises(ValueError, match=r"t_final must be a whole number of sample periods .* use t_final = 25 or 25.01"):
+        uv.simulate(uv.PID(nom), nom, 1.0, t_final=25.005)
+    with pytest.raises(ValueError, match=r"t_final / Ts must be <= 1e10"):
+        uv.simulate(uv.PID(nom), nom, 1.0, t_final=1e308)
+
+
+def test_a_run_that_cannot_fit_in_memory_is_refused_before_allocating_with_advice():
+    nom = uv.VehicleParams()
+    with pytest.raises(MemoryError, match=r"would need .* GiB .* record_every=\d+"):
+        uv.simulate(uv.MRAC(nom), uv.VehicleParams.sample(1_000_000, seed=0), 1.0, t_final=20.0)
+    with pytest.raises(MemoryError, match=r"record_every="):
+        uv.simulate(uv.PID(nom), nom, 1.0, t_final=1e8)
+
+
+def test_a_constant_reference_costs_no_memory_per_simulated_sample():
+    nom = uv.VehicleParams()
+    # 2e6 samples recorded every 1e5: the result holds 21 samples, and no full-rate t or r is kept
+    res = uv.simulate(uv.PID(nom), nom, 1.0, t_final=2e4, record_every=100_000)
+    assert res.t.size == res.r.size == 21
+    assert sum(a.nbytes for a in (res.t, res.r, res.p, res.v, res.thrust)) < 1000
+
+
+def test_fast_initial_speed_is_integrated_accurately_with_the_automatic_substeps():
+    nom = uv.VehicleParams()
+    # v0 = 12 m/s: the old cap of 16 substeps left 0.55 m/s of error in v; the automatic choice now follows
+    # the stiffness, and agrees with a far finer integration
+    auto = uv.simulate(uv.PID(nom), nom, 0.0, t_final=2.0, x0=(0.0, 12.0))
+    fine = uv.simulate(uv.PID(nom), nom, 0.0, t_final=2.0, x0=(0.0, 12.0), substeps=400)
+    assert np.max(np.abs(auto.v - fine.v)) < 1e-3 and np.max(np.abs(auto.p - fine.p)) < 1e-4
+    # 15 m/s is a benign motion too (it decays): no spurious divergence
+    fast = uv.simulate(uv.PID(nom), nom, 0.0, t_final=2.0, x0=(0.0, 15.0))
+    assert np.all(np.isfinite(fast.v)) and abs(fast.v[-1]) < 1.0
+
+
+def test_one_diverging_vehicle_of_a_batch_is_named():
+    nom = uv.VehicleParams()
+    batch = uv.VehicleParams(m=[10.0, 10.0, 10.0], T_max=[50.0, 1e12, 50.0])
+    stiff = uv.PID(nom.replace(T_max=1e12), kp=0.0, ki=0.0, kd=1e6)
+    with pytest.raises(uv.SimulationDiverged, match=r"vehicle 1 of the batch"):
+        uv.simulate(stiff, batch, 1.0, t_final=2.0, x0=(0.0, np.array([0.0, 1.0, 0.0])), substeps=4)
+
+
+@pytest.mark.parametrize("kwargs, match", [({"x0": (0.0, 1e110)}, r"needs more than \d+ RK4 substeps"),
+                                           ({"mu1": 1e200}, r"needs more than \d+ RK4 substeps")])
+def test_absurd_plants_get_a_message_not_an_overflow(kwargs, match):
+    nom = uv.VehicleParams()
+    x0 = kwargs.pop("x0", (0.0, 0.0))
+    with pytest.raises(ValueError, match=match):
+        uv.simulate(uv.PID(nom), nom.replace(**kwargs), 1.0, t_final=1.0, x0=x0)

@@ -29,7 +29,7 @@ __all__ = [
     "CONTROLLERS", "plotting", "widgets", "exercises",
 ]
 
-_LAZY = ("plotting", "widgets", "exercises")
+_LAZY = ("plotting", "widgets", "exercises", "analysis", "mrac_analysis")
 
 
 def __getattr__(name):

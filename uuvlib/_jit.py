@@ -12,6 +12,7 @@ numbers, only slower.
 from __future__ import annotations
 
 import os
+import types
 
 try:  # numba is a dependency, but the package must still work where it cannot be installed
     import numba as _numba
@@ -29,7 +30,27 @@ def njit(fn):
     return _numba.njit(cache=True, nogil=True)(fn)
 
 
+_PLAIN: dict = {}
+
+
 def on_arrays(fn):
-    """The plain-Python source of a compiled function: written with arithmetic and ``abs`` only,
-    it also runs on numpy arrays (element-wise, broadcasting), e.g. the drag of a batch."""
-    return getattr(fn, "py_func", fn)
+    """The plain-Python version of a compiled function, calling the plain versions of the kernels it uses.
+
+    The kernels are written with arithmetic and ``abs`` only, so their Python source also runs on
+    numpy arrays (element-wise, broadcasting), e.g. the drag of a batch or the RK4 step of a batch
+    driven by a student's vectorized controller.
+    """
+    py = getattr(fn, "py_func", None)
+    if py is None:
+        return fn
+    if fn not in _PLAIN:
+        glb = dict(py.__globals__)
+        plain = types.FunctionType(py.__code__, glb, py.__name__, py.__defaults__, py.__closure__)
+        plain.__doc__ = py.__doc__
+        _PLAIN[fn] = plain
+        # the kernels it calls, by their global names, become plain too
+        for name in py.__code__.co_names:
+            val = glb.get(name)
+            if _numba is not None and isinstance(val, _numba.core.registry.CPUDispatcher):
+                glb[name] = on_arrays(val)
+    return _PLAIN[fn]

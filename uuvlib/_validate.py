@@ -21,17 +21,25 @@ def real_scalar(name: str, value, *, low=None, high=None, low_open=False,
                 high_open=False, unit: str = "") -> float:
     """Return ``value`` as a float after checking it is a finite real in range.
 
-    ``low``/``high`` are inclusive unless ``low_open``/``high_open``.
+    ``low``/``high`` are inclusive unless ``low_open``/``high_open``.  Booleans, strings,
+    complex numbers and 0-d arrays of those are refused (``True`` is not 1.0 here).
     """
+    allowed = _range_text(low, high, low_open, high_open, unit)
+    if isinstance(value, np.ndarray) and value.ndim == 0 and _is_real_dtype(value.dtype):
+        value = value.item()
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
-        if isinstance(value, np.ndarray) and value.ndim == 0:
-            value = value.item()
-        else:
-            raise TypeError(f"{name} must be a real number{_range_text(low, high, low_open, high_open, unit)}; "
-                            f"got {type(value).__name__} {_describe(value)}")
-    x = float(value)
+        raise TypeError(f"{name} must be a real number{allowed}; got {type(value).__name__} {_describe(value)}")
+    try:
+        x = float(value)
+    except OverflowError:       # an integer too large for a float
+        raise ValueError(f"{name} must be finite{allowed}; got {_describe(value)}") from None
     _check_range(name, np.asarray(x), low, high, low_open, high_open, unit, value)
     return x
+
+
+def _is_real_dtype(dtype) -> bool:
+    """Integers and floats; not booleans, complex, strings or objects."""
+    return dtype.kind in "iuf"
 
 
 def _range_text(low, high, low_open, high_open, unit) -> str:
@@ -71,9 +79,20 @@ def real_array(name: str, value, *, shape=None, low=None, high=None, low_open=Fa
     if isinstance(value, (str, bytes, dict, set)) or value is None:
         raise TypeError(f"{name} must be{what}; got {type(value).__name__}")
     try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+        raw = np.asarray(value)
+    except (TypeError, ValueError, OverflowError):
         raise TypeError(f"{name} must be{what}; got {_describe(value)}") from None
+    if raw.dtype.kind == "O":
+        # Python ints too large for int64 land here; anything else that is not a real number is refused
+        if not all(isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_)) for x in raw.ravel()):
+            raise TypeError(f"{name} must be{what}; got {_describe(value)}")
+    elif not _is_real_dtype(raw.dtype):
+        kind = {"b": "booleans", "c": "complex numbers", "U": "strings", "S": "bytes"}.get(raw.dtype.kind, raw.dtype)
+        raise TypeError(f"{name} must be{what}; got {kind}: {_describe(value)}")
+    try:
+        arr = raw.astype(float)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{name} must be finite{allowed or ''}; got {_describe(value)}") from None
     if shape is not None:
         ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))
         if not ok:

@@ -131,14 +131,18 @@ class Controller:
         """Thrust (N) for the state ``x = (p, v)`` (m, m/s) and reference ``r`` (m)."""
         if self._law is None:
             raise NotImplementedError(f"{type(self).__name__}.update(x, r) must return the thrust (N)")
-        p, v = x
+        try:
+            p, v = x
+        except (TypeError, ValueError):
+            raise TypeError(f"x must be the state (p, v) in (m, m/s); got {x!r:.60}") from None
         if np.ndim(p) == 0 and np.ndim(v) == 0 and np.ndim(r) == 0:
             sig = np.empty(self._n_signals)
-            T = self._law(self._g, self._s, float(p), float(v), float(r), sig)
+            T = self._law(self._g, self._s, _real("x[0] (p)", p), _real("x[1] (v)", v), _real("r", r), sig)
             self.signals = self._unpack(sig)
             return T
         # arrays: one memory per element, the same law on each
-        p, v, r = np.broadcast_arrays(np.asarray(p, float), np.asarray(v, float), np.asarray(r, float))
+        p, v, r = np.broadcast_arrays(*(V.real_array(name, a, allowed=" a real number or array of real numbers")
+                                        for name, a in (("x[0] (p)", p), ("x[1] (v)", v), ("r", r))))
         n = p.size
         if self._S is None or self._S.shape[0] != n:
             self._S = np.repeat(self._s[None, :], n, axis=0)
@@ -169,6 +173,13 @@ class Controller:
         g = ", ".join(f"{k}={v!r}" if not isinstance(v, np.ndarray) else f"{k}=array{v.shape}"
                       for k, v in self.gains.items())
         return f"{type(self).__name__}(Ts={self.Ts}, {g})"
+
+
+def _real(name, value):
+    """A float from a real scalar (int, float, numpy real); booleans, strings and complex refused."""
+    if isinstance(value, float):
+        return value
+    return V.real_scalar(name, value)
 
 
 def _item(x):

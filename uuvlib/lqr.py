@@ -29,20 +29,25 @@ R_NOTES = 0.02
 
 
 def _psd(name, M, diag_ok=True):
-    """A symmetric positive semidefinite 3x3 matrix from a matrix or (if ``diag_ok``) a length-3 diagonal."""
+    """A symmetric positive semidefinite 3x3 matrix from a matrix or (if ``diag_ok``) a length-3 diagonal.
+
+    Validated once, here; returns a private, read-only copy (a caller's later change to its
+    array cannot reach a design).
+    """
+    want = "an array of shape (3, 3)" + (" or (3,) (the diagonal)" if diag_ok else "") + " of real numbers"
     if M is None or isinstance(M, (str, bytes, dict)):
-        raise TypeError(f"{name} must be an array of shape (3, 3)" + (" or (3,) (the diagonal)" if diag_ok else "")
-                        + f" of real numbers; got {type(M).__name__}")
-    M = V.real_array(name, M, ndim=(1, 2) if diag_ok else 2)
+        raise TypeError(f"{name} must be {want}; got {type(M).__name__}")
+    M = V.real_array(name, M, ndim=(1, 2) if diag_ok else 2, allowed=f" {want}")
     if M.ndim == 1:
-        M = np.diag(V.real_array(name, M, shape=(3,), low=0.0))
-    M = V.real_array(name, M, shape=(3, 3))
+        if M.shape != (3,) or np.any(M < 0.0):
+            raise ValueError(f"{name} given as a diagonal must have shape (3,) with entries >= 0; got {M.tolist()}")
+        M = np.diag(M)
+    if M.shape != (3, 3):
+        raise ValueError(f"{name} must have shape (3, 3); got shape {M.shape}")
     if not np.allclose(M, M.T) or np.min(np.linalg.eigvalsh((M + M.T) / 2)) < -1e-12:
         raise ValueError(f"{name} must be a symmetric positive semidefinite 3x3 matrix"
                          + (" (or a length-3 diagonal >= 0)" if diag_ok else ""))
-    # a private, read-only copy: a caller's later change to its array cannot reach the design
-    M = np.array(M, dtype=float)
-    M.setflags(write=False)
+    M.setflags(write=False)        # real_array returned a fresh array: the copy is ours
     return M
 
 
@@ -65,12 +70,25 @@ def _lqr_cached(b, Q_key, R):
     import control as ct
 
     Q = np.array(Q_key, dtype=float).reshape(3, 3)
+    B = b_matrix(b)
     try:
-        K, _, _ = ct.lqr(A_AUG, b_matrix(b), Q, R)
-    except Exception as exc:  # python-control raises when (A, Q) is not detectable
-        raise ValueError(f"no stabilizing LQR gain for Q={Q.tolist()}, R={R}: {exc}. "
-                         "Q[0, 0] (the weight on the integral of the error) must be > 0") from None
+        K, P, poles = ct.lqr(A_AUG, B, Q, R)
+    except Exception as exc:  # python-control raises when (A, Q) is not detectable or the solver fails
+        raise ValueError(f"no stabilizing LQR gain for b={b:g}, Q={Q.tolist()}, R={R:g}: {exc}") from None
     K = np.asarray(K, dtype=float).ravel()
+    P = np.asarray(P, dtype=float)
+    # check what the solver returned: the Riccati residual A^T P + P A - P B R^-1 B^T P + Q, relative to its
+    # terms, and a stable closed loop (badly scaled weights can give K = 0 or a wrong gain without an error)
+    PB = P @ B
+    quad = PB @ PB.T / R
+    residual = A_AUG.T @ P + P @ A_AUG - quad + Q
+    scale = max(np.abs(Q).max(), np.abs(quad).max(), np.abs(P).max(), np.finfo(float).tiny)
+    rel = float(np.abs(residual).max() / scale)
+    if not (np.all(np.isfinite(K)) and rel < 1e-8 and np.max(np.real(poles)) < 0.0):
+        raise ValueError(f"the LQR design for b={b:g}, Q={Q.tolist()}, R={R:g} could not be computed reliably "
+                         f"(relative Riccati residual {rel:.1e}, slowest closed-loop pole {np.max(np.real(poles)):.3g}): "
+                         "Q, R and b are too badly scaled; keep the weights within about 1e-8..1e8 of each other "
+                         "and b = alpha/m within 1e-6..1e6 1/kg")
     K.setflags(write=False)
     return K
 
@@ -90,7 +108,12 @@ def lqr_gain(b, Q=Q_NOTES, R=R_NOTES):
     b = V.positive("b", b, "1/kg")
     Q, R = _weights(Q, R)
     # cached: a slider re-builds the controller on every event
-    return _lqr_cached(b, tuple(Q.ravel().tolist()), R).copy()
+    return _lqr_cached(b, _key(Q), R).copy()
+
+
+def _key(Q):
+    """A hashable key of a validated weight matrix, for the design caches."""
+    return tuple(Q.ravel().tolist())
 
 
 @njit
@@ -165,8 +188,8 @@ class LQR(Controller):
         super().__init__(model, Ts)
         self.Q, self.R = _weights(Q, R)
         self.antiwindup = V.choice("antiwindup", antiwindup, ANTIWINDUP)
-        self.K = lqr_gain(self.model.b, self.Q, self.R)
-        self.K.setflags(write=False)
+        # validated once above: the cached design, not lqr_gain (which would check Q and R again)
+        self.K = _lqr_cached(float(self.model.b), _key(self.Q), self.R)
         self._g = _constants(self.Ts, *self.K, self.model.T_max, ANTIWINDUP.index(self.antiwindup))
         self._freeze()
         self.reset()

@@ -20,7 +20,8 @@ import numpy as np
 from . import _validate as V
 from ._jit import njit
 from .controllers import ANTIWINDUP, Controller, _constants
-from .lqr import A_AUG, B_REF, LQR, Q_NOTES, R_NOTES, _lqr_cached, _psd, _weights, b_matrix, integrator_antiwindup
+from .lqr import (A_AUG, B_REF, LQR, Q_NOTES, R_NOTES, _key, _lqr_cached, _psd, _weights, b_matrix,
+                  integrator_antiwindup)
 from .plant import sat as _sat
 
 
@@ -71,7 +72,11 @@ def _mrac_cached(b, Q_key, R, nu, Q0_key):
     Q_nu = Q0 + (nu + 1.0) / nu * eye
     R_nu = nu / (nu + 1.0) * eye
     # P A_ref^T + A_ref P - P R_nu^-1 P + Q_nu = 0  is the CARE of (A_ref^T, I)
-    P_nu, _, _ = ct.care(A_ref.T, eye, Q_nu, R_nu)
+    try:
+        P_nu, _, _ = ct.care(A_ref.T, eye, Q_nu, R_nu)
+    except Exception as exc:  # the pencil of (9) becomes singular to working precision for tiny nu
+        raise ValueError(f"nu = {nu:g} is too small: the Riccati equation (9) with Q_nu ~ {1 / nu:.1e} I cannot be "
+                         f"solved reliably ({exc}); use nu >= 1e-10") from None
     P_nu = (P_nu + P_nu.T) / 2.0
     # L_nu = P_nu R_nu^-1
     L_nu = P_nu @ np.linalg.inv(R_nu)
@@ -109,8 +114,11 @@ def mrac_design(b=0.08, Q=Q_NOTES, R=R_NOTES, nu=1e-3, Q0=None) -> MRACDesign:
     Q, R = _weights(Q, R)
     nu = V.positive("nu", nu)
     Q0 = np.zeros((3, 3)) if Q0 is None else _psd("Q0", Q0, diag_ok=False)
-    d = _mrac_cached(b, tuple(Q.ravel().tolist()), R, nu, tuple(Q0.ravel().tolist()))
-    # a fresh copy of every array, so a caller cannot alter the cached design
+    return _design_copy(_mrac_cached(b, _key(Q), R, nu, _key(Q0)))
+
+
+def _design_copy(d):
+    """A fresh copy of every array of a cached design, so a caller cannot alter the cache."""
     return dataclasses.replace(d, **{f.name: np.array(getattr(d, f.name)) for f in dataclasses.fields(d)
                                      if isinstance(getattr(d, f.name), np.ndarray)})
 
@@ -340,9 +348,10 @@ class MRAC(LQR):
         Dead zone ``mu(||e||)``; ``e0 = 0`` (default, as in section 9.1.4)
         switches it off.
     b : float, optional
-        The ``b`` of ``B = (0, 0, b)^T`` used for design.  Default
+        The ``b`` of ``B = (0, 0, b)^T`` used for design.  Default (None)
         ``alpha/m`` of the believed model, so that ``Lambda ~ 1`` and the
-        printed ``K`` is the baseline (ERRATA.md, E9).
+        printed ``K`` is the baseline (ERRATA.md, E9); ``replace(model=...)``
+        then designs for the new model's ``alpha/m``.
     hedge : bool
         Add ``B (T - T_unsat)`` to the reference model so that thrust
         saturation is not mistaken for model error (default True).
@@ -366,6 +375,9 @@ class MRAC(LQR):
         estimates (the same noise sample is in ``e`` and in ``Phi``), and leakage only
         shrinks the biased equilibrium toward 0, i.e. toward the LQR baseline, losing the
         noise-free benefit at the same rate (ERRATA.md, E21; chapter 6).
+    theta0 : (3,) array_like
+        ``Theta_hat(0)``, where every ``reset()`` (and so every :func:`uuvlib.simulate`)
+        starts the estimates; inside ``+-theta_max``.  Default 0 (section 9.1.4).
     antiwindup : as for :class:`LQR`, on ``x_I``.
 
     Notes
@@ -379,7 +391,7 @@ class MRAC(LQR):
 
     name = "MRAC"
     gain_names = ("Q", "R", "nu", "Gamma", "theta_max", "eps", "e0", "delta", "b", "hedge", "normalize",
-                  "sigma_mod", "antiwindup")
+                  "sigma_mod", "theta0", "antiwindup")
     internals = ("integrator", "x_ref", "theta_hat", "u_ad", "e")
     _law = staticmethod(mrac_law)
     _state_size = _S_END
@@ -387,7 +399,7 @@ class MRAC(LQR):
 
     def __init__(self, model, Ts=0.01, Q=Q_NOTES, R=R_NOTES, nu=1e-3, Gamma=(1e3, 1e6, 1e7),
                  theta_max=(0.6, 60.0, 40.0), eps=0.1, e0=0.0, delta=0.5, b=None, hedge=True,
-                 normalize=6.0, sigma_mod=0.0, antiwindup="back-calculation"):
+                 normalize=6.0, sigma_mod=0.0, theta0=(0.0, 0.0, 0.0), antiwindup="back-calculation"):
         Controller.__init__(self, model, Ts)
         self.Q, self.R = _weights(Q, R)
         self.antiwindup = V.choice("antiwindup", antiwindup, ANTIWINDUP)
@@ -397,13 +409,20 @@ class MRAC(LQR):
         self.eps = V.positive("eps", eps)
         self.e0 = V.nonnegative("e0", e0)
         self.delta = V.real_scalar("delta", delta, low=0.0, high=1.0, high_open=True)
-        self.b = self.model.b if b is None else V.positive("b", b, "1/kg")
+        # b = None designs for the believed alpha/m, and a copy with another model does so again
+        self._b_given = None if b is None else V.positive("b", b, "1/kg")
+        self.b = self.model.b if b is None else self._b_given
         if not isinstance(hedge, (bool, np.bool_)):
             raise TypeError(f"hedge must be a bool (True or False); got {hedge!r}")
         self.hedge = bool(hedge)
         self.normalize = V.nonnegative("normalize", normalize)
         self.sigma_mod = V.nonnegative("sigma_mod", sigma_mod, "1/s")
-        self.design = d = mrac_design(self.b, self.Q, self.R, self.nu)
+        self.theta0 = _readonly(V.real_array("theta0", theta0, shape=(3,)))
+        if np.any(np.abs(self.theta0) > self.theta_max):
+            raise ValueError(f"theta0 must lie inside the projection bounds |theta0_i| <= theta_max_i = "
+                             f"{self.theta_max.tolist()}; got {self.theta0.tolist()}")
+        # Q, R, nu validated once above: the cached design directly (Q0 = 0, section 9.1.3 as printed)
+        self.design = d = _design_copy(_mrac_cached(float(self.b), _key(self.Q), self.R, self.nu, (0.0,) * 9))
         self.K = _readonly(d.K)
         # P_nu^-1 B, the direction of e in the adaptive law
         w = np.linalg.solve(d.P_nu, d.B).ravel()
@@ -412,7 +431,7 @@ class MRAC(LQR):
         self.kappa = float(abs(w @ np.linalg.solve(d.L_nu - d.A_ref, d.B).ravel()))
         # reference model (7) plus hedging: z' = A_o z + B_w w + B dT, w = (y_c, x_I, p, v) on a
         # first-order hold, dT held: z_k = Phi z_{k-1} + (G1 - G2) w_{k-1} + G2 w_k + G1_dT dT_{k-1}
-        Phi_d, G1, G2 = _reference_model_steps(self.b, tuple(self.Q.ravel().tolist()), self.R, self.nu, self.Ts)
+        Phi_d, G1, G2 = _reference_model_steps(self.b, _key(self.Q), self.R, self.nu, self.Ts)
         self._g = _constants(self.Ts, *d.K, self.model.T_max, ANTIWINDUP.index(self.antiwindup), self.e0,
                              self.delta, self.hedge, self.normalize * self.Ts * self.kappa, self.sigma_mod,
                              self.eps, *w, *self.theta_max, *self.Gamma.ravel(), *Phi_d.ravel(),
@@ -420,6 +439,16 @@ class MRAC(LQR):
         assert self._g.size == _G_END
         self._freeze()
         self.reset()
+
+    @property
+    def gains(self) -> dict:
+        g = super().gains
+        g["b"] = self._b_given
+        return g
+
+    def _initial_state(self, s):
+        # Theta_hat(0) = theta0 (0 in section 9.1.4)
+        s[_S_TH:_S_TH + 3] = self.theta0
 
     def ideal_theta(self, truth):
         """``Theta* = (1 - 1/Lambda, -mu1/alpha, -mu2/alpha)`` of the true vehicle.
@@ -465,6 +494,7 @@ class MRAC(LQR):
 
     @theta_hat.setter
     def theta_hat(self, value):
+        """Overwrite the current estimate (until the next ``reset()``; to start a run elsewhere use ``theta0``)."""
         value = V.real_array("theta_hat", value)
         if value.shape[-1:] != (3,):
             raise ValueError(f"theta_hat must have a last axis of length 3; got shape {value.shape}")

@@ -116,8 +116,10 @@ class VehicleParams:
     @property
     def max_speed(self):
         """Water-relative speed (m/s) reached at full thrust: ``alpha T_max = mu1 v^2 + mu2 v^4``."""
-        # mu2 w^2 + mu1 w - alpha T_max = 0 with w = v^2
-        w = (-self.mu1 + np.sqrt(self.mu1 ** 2 + 4.0 * self.mu2 * self.alpha * self.T_max)) / (2.0 * self.mu2)
+        # mu2 w^2 + mu1 w - alpha T_max = 0 with w = v^2; the root written without cancellation or
+        # overflow: w = 2 alpha T_max / (mu1 + sqrt(mu1^2 + 4 mu2 alpha T_max))
+        aT = np.asarray(self.alpha, dtype=float) * self.T_max
+        w = 2.0 * aT / (self.mu1 + np.hypot(self.mu1, 2.0 * np.sqrt(self.mu2 * aT)))
         return np.sqrt(w)
 
     def __getitem__(self, i) -> "VehicleParams":

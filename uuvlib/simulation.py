@@ -15,12 +15,13 @@ vehicles that calls the controller's one compiled law; any other object with ``T
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import _validate as V
-from ._jit import njit
+from ._jit import njit, on_arrays
 from .controllers import (Controller, backstepping_law, feedback_linearization_law, pid_law,
                           sliding_mode_law)
 from .lqr import lqr_law
@@ -54,6 +55,11 @@ class SimResult:
     p_meas, v_meas : what the controller measured (``p``, ``v`` plus the noise; the same
         arrays as ``p``, ``v`` when there was no noise)
     noise : ``(sigma_p, sigma_v)`` of the run, or None
+    thrust_effort : ``int |T| dt`` over the whole run (N s), at the full sample rate whatever
+        ``record_every`` (float, or (n,) for a batch)
+    saturated_time : time (s) with ``|T| >= T_max`` of the plant, counted sample by sample over
+        ``[0, t_final)`` at the full rate (each sample's thrust is held for ``Ts``)
+    Ts : sample period (s)
     """
 
     t: np.ndarray
@@ -68,6 +74,9 @@ class SimResult:
     p_meas: np.ndarray = None
     v_meas: np.ndarray = None
     noise: tuple = None
+    thrust_effort: object = None
+    saturated_time: object = None
+    Ts: float = None
 
     @property
     def e(self):
@@ -80,18 +89,24 @@ class SimResult:
         return step_metrics(self, threshold=threshold)
 
 
-def _reference_samples(reference, t):
-    if callable(reference):
+def _reference_samples(reference, N, Ts):
+    """The reference at the N + 1 sample times, or one value for a constant (a step at t = 0)."""
+    if not callable(reference):
+        return np.array([V.real_scalar("reference", reference, unit="m")])
+    vals = np.empty(N + 1)
+    for k in range(N + 1):
         try:
-            vals = np.array([reference(float(tk)) for tk in t], dtype=float)
+            rk = reference(k * Ts)
         except (TypeError, ValueError) as exc:
-            raise TypeError(f"reference(t) must return a real number for every t; {exc}") from None
-        if vals.shape != t.shape:
-            raise ValueError(f"reference(t) must return a scalar; got shape {vals.shape[1:]}")
-        V.real_array("reference(t)", vals, unit="m")
-        return vals
-    r = V.real_scalar("reference", reference, unit="m")
-    return np.full(t.shape, r)
+            raise TypeError(f"reference(t) must be a function of the time t (s) that returns a real number (m); "
+                            f"calling it at t = {k * Ts:g} s raised: {exc}") from None
+        if isinstance(rk, (bool, np.bool_)) or not isinstance(rk, (numbers.Real, np.floating, np.integer)):
+            if not (isinstance(rk, np.ndarray) and rk.ndim == 0 and rk.dtype.kind in "iuf"):
+                raise TypeError(f"reference(t) must return a real number (a scalar, m) for every t; at "
+                                f"t = {k * Ts:g} s it returned {type(rk).__name__} {rk!r:.40}")
+        vals[k] = float(rk)
+    V.real_array("reference(t)", vals, unit="m")
+    return vals
 
 
 #: Upper limit of the automatic substeps (a plant that needs more is refused with a message).
@@ -100,9 +115,10 @@ MAX_AUTO_SUBSTEPS = 2000
 
 def _auto_substeps(plant, Ts, v0_max):
     """Fewest RK4 steps per sample with ``h |df/dv| <= 0.5`` for every speed the plant can reach."""
-    v_top = 1.05 * max(v0_max, float(np.max(plant.max_speed)))
-    # df/dv of -(mu1 v|v| + mu2 v|v|^3)/m is -(2 mu1 |v| + 4 mu2 |v|^3)/m
-    lam = float(np.max((2.0 * plant.mu1 * v_top + 4.0 * plant.mu2 * v_top ** 3) / plant.m))
+    v_top = np.float64(1.05 * max(v0_max, float(np.max(plant.max_speed))))
+    # df/dv of -(mu1 v|v| + mu2 v|v|^3)/m is -(2 mu1 |v| + 4 mu2 |v|^3)/m (inf, not an error, if it overflows)
+    with np.errstate(over="ignore", invalid="ignore"):
+        lam = float(np.max((2.0 * plant.mu1 * v_top + 4.0 * plant.mu2 * v_top ** 3) / plant.m))
     need = math.ceil(Ts * lam / 0.5) if math.isfinite(lam) else math.inf
     if need > MAX_AUTO_SUBSTEPS:
         raise ValueError(f"this plant needs more than {MAX_AUTO_SUBSTEPS} RK4 substeps per sample to be integrated "
@@ -150,21 +166,25 @@ def _law(kind, g, s, p, v, r, sig):
 
 
 @njit
-def run_vehicles(kind, g, S, plant, x0, r, noise, sigma, substeps, Ts, record_every, P, Vv, T_out, SIG, PM, VM):
+def run_vehicles(kind, g, S, plant, x0, r, N, noise, sigma, substeps, Ts, record_every, P, Vv, T_out, SIG, PM, VM,
+                 effort, saturated):
     """Simulate ``n`` vehicles, one after the other, with the same law and constants.
 
     ``S``: (n, state) controller memory, updated in place; ``plant``: (n, 6) rows
-    ``(m, mu1, mu2, alpha, T_max, v_c)``; ``x0``: (n, 2); ``r``: (N+1,) reference samples;
+    ``(m, mu1, mu2, alpha, T_max, v_c)``; ``x0``: (n, 2); ``r``: (N+1,) reference samples, or
+    (1,) for a constant; ``N``: the number of samples after the first;
     ``noise``: (n, 2, N+1) standard normal draws (or an empty array: no noise), scaled by
     ``sigma = (sigma_p, sigma_v)``.  Outputs, written in place:
-    ``P, Vv, T_out, PM, VM``: (n, K); ``SIG``: (n, K, signals).  Returns, per vehicle, the sample
+    ``P, Vv, T_out``: (n, K); ``PM, VM``: (n, K), or (n, 0) when there is no noise; ``SIG``:
+    (n, K, signals); ``effort``, ``saturated``: (n,) sums of ``|T| Ts`` and of ``Ts`` where
+    ``|T| >= T_max`` over the samples ``0 .. N-1``.  Returns, per vehicle, the sample
     index at which the state became non-finite (or ``|v| > 1e6`` m/s), or -1.
     """
     n = S.shape[0]
-    N = r.shape[0] - 1
     h = Ts / substeps
     status = np.full(n, -1)
     noisy = noise.shape[0] > 0
+    constant_r = r.shape[0] == 1
     sig = np.empty(SIG.shape[2])
     for i in range(n):
         m, mu1, mu2, alpha, T_max, v_c = plant[i, 0], plant[i, 1], plant[i, 2], plant[i, 3], plant[i, 4], plant[i, 5]
@@ -178,13 +198,19 @@ def run_vehicles(kind, g, S, plant, x0, r, noise, sigma, substeps, Ts, record_ev
                 pm = p + sigma[0] * noise[i, 0, k]
                 vm = v + sigma[1] * noise[i, 1, k]
             # the plant saturates thrust at its own T_max
-            T = _sat(_law(kind, g, s, pm, vm, r[k], sig), T_max)
+            T = _sat(_law(kind, g, s, pm, vm, r[0] if constant_r else r[k], sig), T_max)
             if k % record_every == 0 or k == N:
-                P[i, j], Vv[i, j], T_out[i, j], PM[i, j], VM[i, j] = p, v, T, pm, vm
+                P[i, j], Vv[i, j], T_out[i, j] = p, v, T
+                if noisy:
+                    PM[i, j], VM[i, j] = pm, vm
                 SIG[i, j, :] = sig
                 j += 1
             if k == N:
                 break
+            # int |T| dt and the time at the limit, at the full rate (T is held over the sample)
+            effort[i] += abs(T) * Ts
+            if abs(T) >= T_max * (1.0 - 1e-9):
+                saturated[i] += Ts
             # zero-order hold: T is constant over the sample
             for _ in range(substeps):
                 p, v = rk4_step(p, v, T, h, m, mu1, mu2, alpha, v_c)
@@ -198,12 +224,11 @@ def run_vehicles(kind, g, S, plant, x0, r, noise, sigma, substeps, Ts, record_ev
 # ---------------------------------------------------------------------------
 # The same loop in plain Python, for any controller object
 # ---------------------------------------------------------------------------
-_rk4_py = getattr(rk4_step, "py_func", rk4_step)
+_rk4_py = on_arrays(rk4_step)      # plain Python: runs on floats and on the (n,) arrays of a batch
 
 
-def _run_python(controller, plant_rows, x0, r, noise, sigma, substeps, Ts, record_every, batch):
+def _run_python(controller, plant_rows, x0, r, N, noise, sigma, substeps, Ts, record_every, batch):
     """The loop of :func:`run_vehicles` in Python, calling ``controller.update`` (vectorized over a batch)."""
-    N = r.shape[0] - 1
     h = Ts / substeps
     m, mu1, mu2, alpha, T_max, v_c = (plant_rows[:, c] for c in range(6))
     if not batch:
@@ -212,6 +237,7 @@ def _run_python(controller, plant_rows, x0, r, noise, sigma, substeps, Ts, recor
     else:
         p, v = x0[:, 0].copy(), x0[:, 1].copy()
     rows = {"p": [], "v": [], "T": [], "pm": [], "vm": []}
+    effort = saturated = 0.0
     sigs = []
     update = controller.update
     k = 0
@@ -221,7 +247,7 @@ def _run_python(controller, plant_rows, x0, r, noise, sigma, substeps, Ts, recor
             if noise is not None:
                 pm = p + sigma[0] * (noise[:, 0, k] if batch else noise[0, 0, k])
                 vm = v + sigma[1] * (noise[:, 1, k] if batch else noise[0, 1, k])
-            T = _check_thrust(update((pm, vm), float(r[k])), controller, batch)
+            T = _check_thrust(update((pm, vm), float(r[0] if r.shape[0] == 1 else r[k])), controller, batch)
             T = np.minimum(np.maximum(T, -T_max), T_max) if batch else _sat(T, T_max)
             if k % record_every == 0 or k == N:
                 for key, val in (("p", p), ("v", v), ("T", T), ("pm", pm), ("vm", vm)):
@@ -229,6 +255,8 @@ def _run_python(controller, plant_rows, x0, r, noise, sigma, substeps, Ts, recor
                 sigs.append(dict(getattr(controller, "signals", {}) or {}))
             if k == N:
                 break
+            effort = effort + np.abs(T) * Ts
+            saturated = saturated + (np.abs(T) >= T_max * (1.0 - 1e-9)) * Ts
             for _ in range(substeps):
                 p, v = _rk4_py(p, v, T, h, m, mu1, mu2, alpha, v_c)
             if not (np.all(np.abs(v) < 1e6) and np.all(np.abs(p) < 1e300)):
@@ -237,6 +265,7 @@ def _run_python(controller, plant_rows, x0, r, noise, sigma, substeps, Ts, recor
     out = {key: np.array(val, dtype=float) for key, val in rows.items()}
     if batch:
         out = {key: val.T for key, val in out.items()}
+    out["effort"], out["saturated"] = effort, saturated
     signals = {}
     for name in (sigs[0] if sigs else {}):
         try:
@@ -374,13 +403,22 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
             raise ValueError(f"{name} must be {want} to match the plant; got shape {a.shape}")
     sigma = _noise_pair(noise)
 
-    N = int(math.floor(t_final / Ts + 1e-9))
-    t_all = np.arange(N + 1) * Ts
-    r_all = _reference_samples(reference, t_all)
+    ratio = t_final / Ts
+    if ratio > 1e10:
+        raise ValueError(f"t_final / Ts must be <= 1e10 samples; got t_final = {t_final:g} s at Ts = {Ts:g} s")
+    N = int(math.floor(ratio + 1e-9))
+    if abs(N * Ts - t_final) > 1e-9 * max(1.0, t_final):
+        raise ValueError(f"t_final must be a whole number of sample periods (Ts = {Ts:g} s); got t_final = "
+                         f"{t_final:g} s, which is {ratio:.6g} samples: use t_final = {N * Ts:g} or {(N + 1) * Ts:g}")
+    nv = 1 if n is None else n
+    # samples kept: every record_every-th and the last one; checked against memory before anything is allocated
+    K = N // record_every + 1 + (1 if N % record_every else 0)
+    _check_memory(controller, builtin, nv, K, N, sigma is not None and max(sigma) > 0.0,
+                  callable(reference), record_every)
     keep = np.arange(0, N + 1, record_every)
     if keep[-1] != N:
         keep = np.append(keep, N)
-    nv = 1 if n is None else n
+    r_all = _reference_samples(reference, N, Ts)
     # plant rows (m, mu1, mu2, alpha, T_max, v_c) and initial states, one per vehicle
     plant_rows = np.stack([np.broadcast_to(np.asarray(getattr(plant, f), dtype=float), (nv,))
                            for f in ("m", "mu1", "mu2", "alpha", "T_max", "v_c")], axis=1)
@@ -394,14 +432,14 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
 
     controller.reset()
     if builtin:
-        out = _run_compiled(controller, plant_rows, X0, r_all, noise_arr, sig_arr, int(substeps), Ts,
+        out = _run_compiled(controller, plant_rows, X0, r_all, N, noise_arr, sig_arr, int(substeps), Ts,
                             int(record_every), keep.size, batch)
         status = out.pop("status")
         bad = np.flatnonzero(status >= 0)
         failure = (int(status[bad[0]]), bad) if bad.size else None
         signals = out.pop("signals")
     else:
-        res, failure = _run_python(controller, plant_rows, X0, r_all, noise_arr, sig_arr, int(substeps), Ts,
+        res, failure = _run_python(controller, plant_rows, X0, r_all, N, noise_arr, sig_arr, int(substeps), Ts,
                                    int(record_every), batch)
         if failure is None:
             out, signals = res
@@ -414,19 +452,51 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
     P, Vv, Th, PM, VM = out["p"], out["v"], out["T"], out["pm"], out["vm"]
     if noise_arr is None:
         PM, VM = P, Vv
-    return SimResult(t=t_all[keep], p=P, v=Vv, thrust=Th, r=r_all[keep], signals=signals,
-                     controller=controller, plant=plant, x0=(p0, v0), p_meas=PM, v_meas=VM, noise=sigma)
+    effort, saturated = out["effort"], out["saturated"]
+    if not batch:
+        effort, saturated = float(np.squeeze(effort)), float(np.squeeze(saturated))
+    r_rec = np.full(keep.size, r_all[0]) if r_all.shape[0] == 1 else r_all[keep]
+    return SimResult(t=keep * Ts, p=P, v=Vv, thrust=Th, r=r_rec, signals=signals,
+                     controller=controller, plant=plant, x0=(p0, v0), p_meas=PM, v_meas=VM, noise=sigma,
+                     thrust_effort=effort, saturated_time=saturated, Ts=Ts)
 
 
-def _run_compiled(ctrl, plant_rows, X0, r_all, noise_arr, sigma, substeps, Ts, record_every, K, batch):
+def _available_memory():
+    """Bytes the kernel can still allocate (MemAvailable), or 8 GiB where /proc is not there."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return 8 * 2 ** 30
+
+
+def _check_memory(controller, builtin, nv, K, N, noisy, callable_reference, record_every):
+    """Refuse, before allocating, a run whose recorded arrays would not fit in memory."""
+    signals = controller._n_signals if builtin else max(4, len(getattr(controller, "signals", {}) or ()))
+    channels = 3 + (2 if noisy else 0) + signals
+    need = 8 * (nv * K * channels + (2 * nv * (N + 1) if noisy else 0) + (N + 1 if callable_reference else 0))
+    have = 0.8 * _available_memory()
+    if need > have:
+        fit = max(1, int(math.ceil(record_every * 4 * need / have)))
+        raise MemoryError(f"this run would need {need / 2 ** 30:.1f} GiB ({nv} vehicle(s) x {K} recorded samples "
+                          f"x {channels} channels of 8 bytes) and {have / 2 ** 30:.1f} GiB are available: record "
+                          f"fewer samples with record_every={fit} (or more), or simulate fewer vehicles per call")
+
+
+def _run_compiled(ctrl, plant_rows, X0, r_all, N, noise_arr, sigma, substeps, Ts, record_every, K, batch):
     nv = plant_rows.shape[0]
     ns = ctrl._n_signals
     S = np.repeat(ctrl._s[None, :], nv, axis=0)
-    P, Vv, Th, PM, VM = (np.empty((nv, K)) for _ in range(5))
+    P, Vv, Th = (np.empty((nv, K)) for _ in range(3))
+    PM, VM = (np.empty((nv, K if noise_arr is not None else 0)) for _ in range(2))
     SIG = np.empty((nv, K, ns))
+    effort, saturated = np.zeros(nv), np.zeros(nv)
     noise = _NO_NOISE if noise_arr is None else noise_arr
-    status = run_vehicles(LAWS.index(type(ctrl)._law), ctrl._g, S, plant_rows, X0, r_all, noise, sigma, substeps,
-                          Ts, record_every, P, Vv, Th, SIG, PM, VM)
+    status = run_vehicles(LAWS.index(type(ctrl)._law), ctrl._g, S, plant_rows, X0, r_all, N, noise, sigma,
+                          substeps, Ts, record_every, P, Vv, Th, SIG, PM, VM, effort, saturated)
     # the controller keeps its memory at the end of the run (as after calling update() in a loop)
     if batch:
         ctrl._S = S
@@ -439,7 +509,7 @@ def _run_compiled(ctrl, plant_rows, X0, r_all, noise_arr, sigma, substeps, Ts, r
         a = SIG[:, :, i:i + width] if comps else SIG[:, :, i]
         signals[name] = a if batch else a[0]
         i += width
-    out = {"p": P, "v": Vv, "T": Th, "pm": PM, "vm": VM}
+    out = {"p": P, "v": Vv, "T": Th, "pm": PM, "vm": VM, "effort": effort, "saturated": saturated}
     if not batch:
         out = {k: a[0] for k, a in out.items()}
     out["status"], out["signals"] = status, signals
