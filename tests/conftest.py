@@ -9,11 +9,6 @@ import uuvlib as uv  # noqa: E402
 
 
 @pytest.fixture
-def nom():
-    return uv.VehicleParams()
-
-
-@pytest.fixture
 def corners_current():
     """The 16 corners of +-20 % parameter error with a true current of 0.5 m/s."""
     return uv.VehicleParams(v_c=0.5).corners(0.2)

@@ -46,7 +46,11 @@ PDOT = ("model", "measured")
 def sat(u, limit):
     """Saturate ``u`` to ``[-limit, limit]`` (floats stay floats; arrays element-wise).
 
-    ``limit`` must be >= 0: a negative limit is no saturation interval.
+    Parameters
+    ----------
+    u : float or array_like
+    limit : float or array_like, >= 0
+        A negative limit is no saturation interval and is refused.
     """
     if np.any(np.asarray(limit) < 0):
         raise ValueError(f"limit must be >= 0 (saturate to [-limit, limit]); got {limit!r}")
@@ -57,6 +61,13 @@ def sat(u, limit):
 
 class Controller:
     """Base class: ``reset()``, ``update(x, r) -> T``, ``replace(**gains)``.
+
+    Parameters
+    ----------
+    model : VehicleParams
+        What the controller believes about the vehicle (a single vehicle).
+    Ts : float, s
+        Sample period.
 
     Subclasses define ``name``, ``gain_names`` and ``internals`` (the names of the
     internal signals that :func:`uuvlib.simulate` records, e.g. the integrator state).

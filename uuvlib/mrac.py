@@ -31,7 +31,10 @@ class MRACDesign:
 
     Attributes
     ----------
-    b : float
+    b : float, 1/kg
+    Q, R : the LQR weights of step 2
+    nu : the LTR-like parameter of step 3
+    Q0 : (3, 3) the design matrix in ``Q_nu``
     K : (3,) LQR gain, ``u_lqr = -K x``
     A_ref : (3, 3) ``A - B K``
     P_nu : (3, 3) solution of ``P A_ref^T + A_ref P - P R_nu^-1 P + Q_nu = 0``   (9)

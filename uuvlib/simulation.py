@@ -131,6 +131,12 @@ def square_wave(amplitude=1.0, period=20.0, offset=0.0):
     """``r(t)``: a square wave between ``offset +- amplitude`` (the notes' test signal).
 
     Starts high: ``r = offset + amplitude`` for ``0 <= t < period/2``.
+
+    Parameters
+    ----------
+    amplitude : float, m
+    period : float, s, > 0
+    offset : float, m
     """
     amplitude = V.real_scalar("amplitude", amplitude, unit="m")
     period = V.positive("period", period, "s")
