@@ -51,11 +51,13 @@ that warm-up.
 
    The continuous loop built as plant + controller ``nlsys`` joined by
    ``control.interconnect`` (RK45, one run) is shown for reference.
-   Target: ``t_ct / t_uuvlib >= 20`` against both baselines, every controller.
+   Target (issue 13): ``t_same_loop / t_uuvlib >= 100``, every controller.
 2. **Monte Carlo batch.**  ``uv.simulate(ctrl, VehicleParams.sample(1000, 0.2,
    seed=0, v_c=0.5))``, best-of-3 passes over the six controllers; each pass
-   also times the single run (3 runs), interleaved with the batch runs, and
-   the ratio uses the best of those 9.  Target: ``t_batch / t_single <= 10``.
+   also times the single run (3 runs), interleaved with the batch runs.
+   Target (issue 13): 1000 runs of python-control's same sampled loop (one run
+   timed in figure 1, times 1000) over the batch ``>= 3000``; and all six
+   controllers x 1000 vehicles x 20 s under 0.1 s (one pass, best of 3).
    The single run takes the float path of ``simulate`` (a scalar plant); the
    extra column also times the same vehicle as a batch of one (the vectorized
    path with ``n = 1``, best of 3), whose ratio to the batch of 1000 shows how
@@ -114,6 +116,16 @@ that warm-up.
    ``--durations=0`` per notebook (kernel start-up falls in each notebook's
    first cell) and names the largest share and the slowest cell, to show
    whether one chapter dominates.
+
+7. **JIT cost.**  In two fresh subprocesses sharing a new, empty
+   ``NUMBA_CACHE_DIR``: the first (cold cache) compiles and caches, the second
+   (warm cache) loads.  Each reports ``import uuvlib``, the first ``update()`` of
+   each controller (its law's own compiled entry point), then the first and a
+   second ``simulate()`` of each (the compiled loop holds all six laws, so the
+   first controller's first run pays for the loop).
+8. **Cost of noise.**  A single run with ``noise=(0.01, 0.02)`` against the same
+   run without, interleaved, best of 21 each; seeded (the draws are cached per
+   seed) and fresh draws (``seed=None``).  Target: seeded <= 1.10x.
 
 Profile (``--profile``).  ``cProfile`` of one single run and one 1000-vehicle
 batch run of the two controllers with the slowest single runs in figure 1
@@ -568,7 +580,12 @@ nom = uv.VehicleParams()
 for C in uv.CONTROLLERS:
     c = C(nom)                      # the design (LQR, CARE, expm) outside the timer
     t0 = time.perf_counter()
-    uv.simulate(c, nom, 1.0, 20.0)
+    c.update((0.0, 0.0), 1.0)       # the law's own entry point (what update() and the notebooks call)
+    out[C.__name__ + " update"] = time.perf_counter() - t0
+for C in uv.CONTROLLERS:
+    c = C(nom)
+    t0 = time.perf_counter()
+    uv.simulate(c, nom, 1.0, 20.0)  # the compiled loop (all six laws in it: the first one compiles it)
     out[C.__name__] = time.perf_counter() - t0
     t0 = time.perf_counter()
     uv.simulate(c, nom, 1.0, 20.0)
@@ -588,7 +605,10 @@ def fig_jit(table, state):
             runs[label] = json.loads(out.stdout)
     for label, d in runs.items():
         first = ", ".join(f"{C.__name__} {ms(d[C.__name__])}" for C in uv.CONTROLLERS)
-        table.add(7, f"import + first call, {label}", "(report)", f"import {ms(d['import'])}; {first}", "",
+        upd = ", ".join(f"{C.__name__} {ms(d[C.__name__ + ' update'])}" for C in uv.CONTROLLERS)
+        table.add(7, f"import + first update(), {label}", "(report)", f"import {ms(d['import'])}; {upd}", "",
+                  "each law's own kernel", "INFO")
+        table.add(7, f"first simulate(), {label}", "(report)", first, "",
                   "second call: " + ", ".join(f"{ms(d[C.__name__ + ' again'])}" for C in uv.CONTROLLERS)
                   + ("" if d["jit"] else " (JIT disabled)"), "INFO")
     log(f"  fig 7: cold first PID {ms(runs['cold cache']['PID'])}, warm {ms(runs['warm cache']['PID'])}")
