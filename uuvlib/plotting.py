@@ -214,6 +214,7 @@ class StepFigure:
         self.n_blits = 0      # kept for old callers: there are no partial frames any more
         self._background = None
         self._bg_key = None
+        self._scale = {}
         self.n_backgrounds = 0   # full renders of the axes, ticks and labels (the rest paints the data only)
         if own:
             # we draw this figure ourselves (redraw): no pyplot auto-draw on every set_data, which under
@@ -249,12 +250,13 @@ class StepFigure:
         if label:
             ln.set_label(label)
 
-    def update(self, result, draw=True, band=None):
+    def update(self, result, draw=True, band=None, tighten=True):
         """Show ``result`` (a single-vehicle SimResult) by ``set_data``; rescale; redraw.
 
         ``band``: a batch SimResult of the same controller (e.g. the 16 corners); its
         min-max envelope is drawn behind each line, in the line's colour.  ``None``
-        removes the envelope.
+        removes the envelope.  ``tighten=False``: the y-limits only grow (while a slider is
+        dragged: a rescale is a full redraw); :meth:`tighten` later fits them to the data again.
         """
         if result.p.ndim != 1:
             raise ValueError("StepFigure.update shows one vehicle; for a batch use plot_envelope "
@@ -319,7 +321,8 @@ class StepFigure:
                           ncol=len(handles), frameon=False, borderaxespad=0.0, borderpad=0.1,
                           handlelength=1.1, handletextpad=0.3, columnspacing=0.6)
                 self.titles[name].set_text("" if name != "p" else TITLES[name])
-            rescaled |= self._sticky_ylim(ax, scale)
+            self._scale[name] = scale
+            rescaled |= self._sticky_ylim(ax, scale, shrink=tighten)
         ax0 = self.axes[self.panels[0]]
         if tuple(ax0.get_xlim()) != (t[0], t[-1]):
             ax0.set_xlim(t[0], t[-1])
@@ -329,8 +332,20 @@ class StepFigure:
             self.redraw(full=rescaled)
         return self
 
+    def tighten(self, draw=True):
+        """Fit y-limits that the data fill less than 30 % of (after updates with ``tighten=False``).
+
+        Returns True if any limits changed (and then redraws)."""
+        changed = False
+        for name in self.panels:
+            if name in self._scale:
+                changed |= self._sticky_ylim(self.axes[name], self._scale[name], shrink=True)
+        if changed and draw:
+            self.redraw(full=True)
+        return changed
+
     @staticmethod
-    def _sticky_ylim(ax, arrays):
+    def _sticky_ylim(ax, arrays, shrink=True):
         """Keep the y-limits while the data fit and fill at least 30 % of them; else rescale (6 % margin,
         20 % on a side where the data outgrew the old limits).
 
@@ -350,7 +365,7 @@ class StepFigure:
             span = max(abs(hi), 1.0) * 0.1
             lo, hi = lo - span / 2, hi + span / 2
         cur_lo, cur_hi = ax.get_ylim()
-        if cur_lo <= lo and hi <= cur_hi and span >= 0.3 * (cur_hi - cur_lo):
+        if cur_lo <= lo and hi <= cur_hi and (span >= 0.3 * (cur_hi - cur_lo) or not shrink):
             return False
         # headroom on the side that grew: a drag that grows the data a little does not rescale (a full
         # redraw of axes and ticks) on every step
@@ -417,6 +432,11 @@ class StepFigure:
         return tuple(self.titles[n].get_text() for n in self.panels)
 
 
+#: zlib level of the frames pushed to the browser: stored (0) up to this many pixels (about 1 MB at
+#: 1x device pixels), else level 1 (measured: a stored 4 MB frame at 2x halves the browser's frame rate)
+PNG_STORED_MAX_PIXELS = 400_000
+
+
 def _send_full_frame(canvas):
     """ipympl / webagg: push the renderer's buffer to the browser as one complete PNG.
 
@@ -433,15 +453,17 @@ def _send_full_frame(canvas):
 
     from PIL import Image
 
-    # what refresh_all()/get_diff_image() do for a full frame, with the fastest zlib level
-    # (a third less time than the default at 2x device pixels; the image is the same, losslessly)
+    # what refresh_all()/get_diff_image() do for a full frame, with less or no zlib work: encoding
+    # (10-70 ms at level 1-6, 1x-2x device pixels) was the largest cost of an update after the
+    # simulation; the image is the same
     pixels = np.asarray(canvas.get_renderer().buffer_rgba())
     canvas.set_image_mode("full")
     canvas._last_buff = pixels.view(np.uint32).squeeze(2).copy()
     canvas._force_full = False
     canvas._png_is_old = False
     with BytesIO() as png:
-        Image.fromarray(pixels).save(png, format="png", compress_level=1)
+        level = 0 if pixels.shape[0] * pixels.shape[1] <= PNG_STORED_MAX_PIXELS else 1
+        Image.fromarray(pixels).save(png, format="png", compress_level=level)
         data = png.getvalue()
     for socket in manager.web_sockets:
         socket.send_binary(data)

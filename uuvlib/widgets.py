@@ -131,6 +131,9 @@ DEFAULT_PANELS = {
 #: How long a slider value from the browser waits for the next one before it is simulated (s).
 COALESCE_S = 0.003
 
+#: After the sliders rest this long (s), the y-limits are fitted to the data again.
+TIGHTEN_S = 0.25
+
 #: Width (px) of the column of sliders and readout.
 CONTROLS_WIDTH = 310
 
@@ -421,8 +424,12 @@ class StepExplorer:
         ctrl, _, step = self.build(values)
         return self._simulate(ctrl, self.corners(values), step, values)
 
-    def refresh(self):
-        """Re-simulate with the current values and update the figure and readout."""
+    def refresh(self, interactive=False):
+        """Re-simulate with the current values and update the figure and readout.
+
+        ``interactive``: a value from the browser -- the y-limits only grow now, and are fitted
+        to the data again once the sliders have rested for :data:`TIGHTEN_S`.
+        """
         self.n_updates += 1
         t0 = time.perf_counter()
         try:
@@ -442,7 +449,9 @@ class StepExplorer:
             except Exception as exc:    # noqa: BLE001 - e.g. a student's controller that takes only floats
                 self.band_error = f"the band needs a controller that runs a batch of vehicles ({exc})"
         t2 = time.perf_counter()
-        self.figure.update(res, band=self.band_result)
+        self.figure.update(res, band=self.band_result, tighten=not interactive)
+        if interactive:
+            self._schedule_tighten()
         self.readout.value = self.readout_html()
         t3 = time.perf_counter()
         self.timings.append({"run": 1e3 * (t1 - t0), "band": 1e3 * (t2 - t1), "plot": 1e3 * (t3 - t2),
@@ -452,6 +461,16 @@ class StepExplorer:
             self._out.clear_output(wait=True)
             with self._out:
                 display(self.figure.fig)
+
+    def _schedule_tighten(self):
+        try:
+            loop = asyncio.get_running_loop()
+        except RuntimeError:
+            self.figure.tighten()
+            return
+        if getattr(self, "_tighten_handle", None) is not None:
+            self._tighten_handle.cancel()
+        self._tighten_handle = loop.call_later(TIGHTEN_S, self._tighten)
 
     # -- the readout
     def readout_html(self) -> str:
@@ -499,7 +518,11 @@ class StepExplorer:
 
     def _flush(self):
         self._pending = False
-        self.refresh()
+        self.refresh(interactive=True)
+
+    def _tighten(self):
+        self._tighten_handle = None
+        self.figure.tighten()
 
     def _ipython_display_(self):
         from IPython.display import display
