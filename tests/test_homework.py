@@ -1,0 +1,227 @@
+"""The nbgrader homework in homework/: generate, autograde the instructor's solution, the untouched student
+version and planted wrong submissions, in a temporary copy of the course directory.
+
+For every assignment ``homework/source/<a>/``:
+
+* ``nbgrader generate_assignment`` gives a student version without solutions or hidden tests;
+* the instructor's solution, submitted as a student, gets full marks;
+* the untouched student version gets 0 on every autograded cell, and autograding does not crash;
+* each planted wrong submission (a flipped sign, a law that ignores the current, a design for the nominal
+  vehicle only, ...) loses exactly the points of the task it breaks, and the feedback names the failing check.
+
+Everything (the copy, the gradebook SQLite database, the submissions) lives in pytest's tmp_path; nothing
+is written into the repository.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+HOMEWORK = ROOT / "homework"
+ASSIGNMENTS = sorted(p.name for p in (HOMEWORK / "source").iterdir() if p.is_dir())
+BEGIN, END = "### BEGIN SOLUTION", "### END SOLUTION"
+
+#: Planted wrong submissions: assignment -> student -> (edits of the solution cells, the test cells that must fail,
+#: a phrase the feedback of the first of them must contain).  An edit is (solution grade_id, old text, new text).
+PLANTED = {
+    "hw1-pid": {
+        "flipped-antiwindup": ([("t2_solution", "self.Ts / self.ki * (T_unsat - T)", "self.Ts / self.ki * (T - T_unsat)")],
+                               ["t2_tests"], "wrong sign"),
+        "nominal-only-design": ([("t3_solution", "kp, ki, kd = 100.0, 20.0, 40.0", "kp, ki, kd = 80.0, 20.0, 20.0")],
+                                ["t3_tests"], "corners"),
+    },
+    "hw2-backstepping": {
+        "ignores-current": ([("t2_solution", "zeta = -mdl.v_c - self.k1 * e", "zeta = -self.k1 * e"),
+                             ("t2_solution", "zeta_dot = -self.k1 * (v + mdl.v_c)", "zeta_dot = -self.k1 * v")],
+                            ["t2_tests"], "believed current"),
+        "nominal-parameters": ([("t2_solution", "mdl = self.model",
+                                 "mdl = uv.VehicleParams(v_c=self.model.v_c, T_max=self.model.T_max)")],
+                               ["t2_tests"], "nominal"),
+        "nominal-only-design": ([("t3_solution", "k1, k2 = 1.0, 6.0", "k1, k2 = 1.0, 4.0")], ["t3_tests"], "corners"),
+    },
+    "hw3-feedback-linearization": {
+        "no-drag-cancellation": ([("t2_solution", "T_unsat = (mdl.mu1 * v * av + mdl.mu2 * v * av ** 3 + mdl.m * nu) / mdl.alpha",
+                                   "T_unsat = mdl.m * nu / mdl.alpha")], ["t2_tests"], "drag"),
+        "wrong-sign-formula": ([("t1_solution", "x2 = -v_c + (v_c + D)", "x2 = v_c - (v_c + D)")], ["t1_tests"], "sign"),
+        "nominal-only-design": ([("t3_solution", "omega_n, damping = 3.0, 1.0", "omega_n, damping = 2.5, 1.0")],
+                                ["t3_tests"], "corners"),
+    },
+    "hw4-sliding-mode": {
+        "nominal-drag-rho": ([("t2_solution", "mu1_max = (1.0 + self.spread) * mdl.mu1", "mu1_max = mdl.mu1"),
+                              ("t2_solution", "mu2_max = (1.0 + self.spread) * mdl.mu2", "mu2_max = mdl.mu2")],
+                             ["t2_tests"], "nominal drag"),
+        "chattering-design": ([("t3_solution", "k_s, eps = 2.0, 0.05", "k_s, eps = 2.0, 0.005")], ["t3_tests"], "chatter"),
+    },
+    "hw5-lqr": {
+        "flipped-antiwindup": ([("t2_solution", "self.Ts / k1 * (T_unsat - T)", "self.Ts / k1 * (T - T_unsat)")],
+                               ["t2_tests"], "wrong sign"),
+        "nominal-only-design": ([("t3_solution", "Q, R = [200.0, 0.0, 200.0], 0.02", "Q, R = [200.0, 0.0, 20.0], 0.002")],
+                                ["t3_tests"], "corners"),
+    },
+    "hw6-mrac": {
+        "printed-threshold": ([("t2_solution", "edge = f > 0.0", "edge = abs(theta) >= theta_max / np.sqrt(1.0 + eps ** 2)")],
+                              ["t2_tests"], "printed threshold"),
+        "flipped-adaptation": ([("t3_solution", "return Gamma @ Phi * g", "return -(Gamma @ Phi * g)")],
+                               ["t3_tests"], "sign"),
+    },
+}
+
+
+def _solution_text(src: str) -> str:
+    """The instructor's cell without the solution marker lines (what a student would type)."""
+    return "\n".join(line for line in src.splitlines() if line.strip() not in (BEGIN, END))
+
+
+def _grade_id(cell):
+    return cell.get("metadata", {}).get("nbgrader", {}).get("grade_id")
+
+
+def _api(root: Path):
+    from nbgrader.apps import NbGraderAPI
+    from traitlets.config import Config
+
+    cfg = Config()
+    cfg.CourseDirectory.root = str(root)
+    cfg.CourseDirectory.db_url = f"sqlite:///{root / 'gradebook.db'}"
+    cfg.Exchange.root = str(root / "exchange")       # never the system-wide /srv/nbgrader/exchange
+    return NbGraderAPI(config=cfg)
+
+
+def _check(result, what):
+    assert result["success"], f"{what} failed:\n{result.get('error')}\n{result.get('log', '')[-3000:]}"
+
+
+class Graded:
+    """One assignment generated and autograded for every submission, in a temporary course directory."""
+
+    def __init__(self, assignment: str, base: Path):
+        self.assignment = assignment
+        self.root = base / "course"
+        shutil.copytree(HOMEWORK, self.root, ignore=shutil.ignore_patterns(
+            "gradebook.db", "release", "submitted", "autograded", "feedback", ".ipynb_checkpoints", "__pycache__"))
+        api = _api(self.root)
+        _check(api.generate_assignment(assignment, force=True), "generate_assignment")
+        src_dir = self.root / "source" / assignment
+        rel_dir = self.root / "release" / assignment
+        self.notebooks = sorted(p.name for p in src_dir.glob("*.ipynb"))
+        assert len(self.notebooks) == 1, self.notebooks
+        self.nb_name = self.notebooks[0]
+        self.source = json.loads((src_dir / self.nb_name).read_text())
+        self.release = json.loads((rel_dir / self.nb_name).read_text())
+        solutions = {_grade_id(c): "".join(c["source"]) for c in self.source["cells"]
+                     if c.get("metadata", {}).get("nbgrader", {}).get("solution")}
+        students = {"solution": {}, "blank": None}
+        for sid, (edits, _, _) in PLANTED.get(assignment, {}).items():
+            students[sid] = edits
+        for sid, edits in students.items():
+            nb = json.loads(json.dumps(self.release))
+            if edits is not None:
+                text = dict(solutions)
+                for gid, old, new in edits:
+                    assert old in text[gid], f"planted edit {sid}: {old!r} not in {gid}"
+                    text[gid] = text[gid].replace(old, new)
+                for c in nb["cells"]:
+                    if _grade_id(c) in text:
+                        c["source"] = _solution_text(text[_grade_id(c)])
+            out = self.root / "submitted" / sid / assignment / self.nb_name
+            out.parent.mkdir(parents=True)
+            out.write_text(json.dumps(nb))
+        for sid in students:
+            _check(api.autograde(assignment, sid, force=True, create=True), f"autograde {sid}")
+        self.students = list(students)
+        self.api = api
+
+    def grades(self, student) -> dict:
+        """{test grade_id: (score, max_score)} of the autograded cells, from the gradebook."""
+        from nbgrader.api import Gradebook
+
+        with Gradebook(f"sqlite:///{self.root / 'gradebook.db'}") as gb:
+            nb = gb.find_submission_notebook(Path(self.nb_name).stem, self.assignment, student)
+            return {g.name: (g.score, g.max_score) for g in nb.grades if g.auto_score is not None}
+
+    def errors(self, student) -> dict:
+        """{test grade_id: error text} of the autograded notebook."""
+        nb = json.loads((self.root / "autograded" / student / self.assignment / self.nb_name).read_text())
+        out = {}
+        for c in nb["cells"]:
+            errs = [f"{o['ename']}: {o['evalue']}" for o in c.get("outputs", []) if o.get("output_type") == "error"]
+            if errs and c.get("metadata", {}).get("nbgrader", {}).get("grade"):
+                out[_grade_id(c)] = "\n".join(errs)
+        return out
+
+    def feedback_html(self, student) -> str:
+        _check(self.api.generate_feedback(self.assignment, student, force=True), f"generate_feedback {student}")
+        path = self.root / "feedback" / student / self.assignment / self.nb_name.replace(".ipynb", ".html")
+        return html.unescape(re.sub(r"<[^>]+>", "", path.read_text()))
+
+
+_CACHE: dict = {}
+
+
+@pytest.fixture(params=ASSIGNMENTS)
+def graded(request, tmp_path_factory) -> Graded:
+    a = request.param
+    if a not in _CACHE:
+        _CACHE[a] = Graded(a, tmp_path_factory.mktemp(a))
+    return _CACHE[a]
+
+
+def test_every_chapter_1_to_6_has_an_assignment_with_three_to_five_tasks():
+    assert len(ASSIGNMENTS) == 6 and [a[:3] for a in ASSIGNMENTS] == [f"hw{i}" for i in range(1, 7)]
+    for a in ASSIGNMENTS:
+        (nb,) = (HOMEWORK / "source" / a).glob("*.ipynb")
+        cells = json.loads(nb.read_text())["cells"]
+        tasks = {m.group(1) for c in cells if c["cell_type"] == "markdown"
+                 for m in re.finditer(r"^## Task (\d+)", "".join(c["source"]), re.M)}
+        assert 3 <= len(tasks) <= 5, (a, tasks)
+        assert (HOMEWORK / "answer_keys" / f"{a}.md").exists(), f"no answer key for {a}"
+        key = (HOMEWORK / "answer_keys" / f"{a}.md").read_text()
+        assert all(f"## Task {t}" in key for t in tasks), f"the answer key of {a} misses a task's discussion"
+
+
+def test_student_version_has_no_solution_and_no_hidden_tests(graded):
+    text = json.dumps(graded.release)
+    src = json.dumps(graded.source)
+    assert "BEGIN HIDDEN TESTS" in src and BEGIN in src
+    assert "HIDDEN TESTS" not in text and "SOLUTION" not in text
+    for c in graded.release["cells"]:
+        if c.get("metadata", {}).get("nbgrader", {}).get("solution") and c["cell_type"] == "code":
+            assert "raise NotImplementedError()" in "".join(c["source"])
+    assert not list((graded.root / "release").rglob("*.md")), "an answer key was released"
+
+
+def test_instructor_solution_gets_full_marks(graded):
+    grades = graded.grades("solution")
+    assert grades and all(score == top for score, top in grades.values()), (grades, graded.errors("solution"))
+
+
+def test_untouched_student_version_gets_zero_on_every_autograded_cell(graded):
+    grades = graded.grades("blank")
+    assert set(grades) == set(graded.grades("solution"))
+    assert all(score == 0 for score, _ in grades.values()), grades
+    errors = graded.errors("blank")
+    assert set(errors) == set(grades), "every test cell of the blank submission must fail with an error"
+
+
+def test_planted_wrong_submissions_lose_exactly_their_task_and_feedback_names_it(graded):
+    full = graded.grades("solution")
+    planted = PLANTED[graded.assignment]
+    assert len(planted) >= 2
+    for sid, (_, broken, phrase) in planted.items():
+        grades = graded.grades(sid)
+        lost = {gid for gid, (score, top) in grades.items() if score < top}
+        assert lost == set(broken), f"{sid}: lost points on {sorted(lost)}, expected only {broken}"
+        assert all(grades[g][0] == 0 for g in broken), (sid, grades)
+        assert sum(s for s, _ in grades.values()) == sum(t for _, t in full.values()) - sum(full[g][1] for g in broken)
+        err = graded.errors(sid).get(broken[0], "")
+        assert phrase in err, f"{sid}: the failing check of {broken[0]} does not say {phrase!r}:\n{err}"
+    sid = next(iter(planted))
+    fb = graded.feedback_html(sid)
+    assert planted[sid][2] in fb, f"the feedback HTML of {sid} does not name the failing check"
