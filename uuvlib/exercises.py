@@ -623,11 +623,26 @@ def assert_same_law(got, want, states, what="your law", variants=None, atol=1e-6
 
 
 def run_corners(make, reference=1.0, t_final=20.0, v_c=0.0, spread=0.2, **simulate_kwargs):
-    """Run ``make()`` on each of the 16 corners one vehicle at a time (floats in ``update``).
+    """Run a fresh ``make()`` on the 16 corners of the ``+-spread`` box, true current ``v_c``.
 
-    Returns the list of 16 :class:`~uuvlib.simulate.SimResult` s; the true current is ``v_c``.
+    One batch run when the controller's ``update`` works on arrays (``(16,)`` for ``p``, ``v``); if
+    it does not (``if``, ``math`` functions), one run per vehicle with floats.  Either way the
+    result is one batch :class:`~uuvlib.SimResult` (arrays of shape ``(16, k)``).
     """
-    from . import simulate
+    import uuvlib as uv
     corners = _nom().replace(v_c=v_c).corners(spread)
-    return [simulate(make(), corners[k], reference=reference, t_final=t_final, **simulate_kwargs)
+    try:
+        res = uv.simulate(make(), corners, reference=reference, t_final=t_final, **simulate_kwargs)
+        if np.shape(res.thrust) == (corners.n, len(res.t)):
+            return res
+    except uv.SimulationDiverged:
+        raise
+    except Exception:  # noqa: BLE001 - a law written for floats only: run the vehicles one by one
+        pass
+    runs = [uv.simulate(make(), corners[k], reference=reference, t_final=t_final, **simulate_kwargs)
             for k in range(corners.n)]
+    first = runs[0]
+    return uv.SimResult(t=first.t, p=np.stack([r.p for r in runs]), v=np.stack([r.v for r in runs]),
+                        thrust=np.stack([r.thrust for r in runs]), r=first.r,
+                        signals={k: np.stack([r.signals[k] for r in runs]) for k in first.signals},
+                        controller=first.controller, plant=corners)
