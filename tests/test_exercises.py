@@ -231,3 +231,27 @@ def test_assert_same_law_names_the_matching_wrong_variant_and_hides_the_answer()
         uv.exercises.assert_same_law(want + 1.0, want, states)
     assert "off by 1 N" in str(info.value)
     assert f"{want[0]:.3f}" not in str(info.value)
+
+
+def test_run_corners_gives_one_batch_result_for_float_only_and_array_laws():
+    import math
+
+    class FloatOnly(uv.Controller):          # math.fabs and an if: works on floats only
+        def update(self, x, r):
+            p, v = x
+            T = -40.0 * (p - r) - 40.0 * v
+            if math.fabs(T) > self.model.T_max:
+                T = math.copysign(self.model.T_max, T)
+            return T
+
+    class Arrays(uv.Controller):             # the same law with arithmetic only
+        def update(self, x, r):
+            p, v = x
+            return uv.sat(-40.0 * (p - r) - 40.0 * v, self.model.T_max)
+
+    nom = uv.VehicleParams()
+    a = uv.exercises.run_corners(lambda: FloatOnly(nom, 0.01), reference=1.0, t_final=5.0, v_c=0.2)
+    b = uv.exercises.run_corners(lambda: Arrays(nom, 0.01), reference=1.0, t_final=5.0, v_c=0.2)
+    assert a.p.shape == b.p.shape == (16, len(b.t))
+    np.testing.assert_allclose(a.p, b.p, atol=1e-9)
+    assert np.ptp(a.p[:, -1]) > 1e-3          # 16 different vehicles, not one vehicle 16 times
