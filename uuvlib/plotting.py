@@ -14,6 +14,8 @@ format matplotlib writes (PNG, PDF, SVG, EPS).
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 #: y-axis labels (with units) of the panels a StepFigure can show.
@@ -405,7 +407,7 @@ class StepFigure:
 
         self.n_draws += 1
         canvas = self.fig.canvas
-        if not isinstance(canvas, FigureCanvasAgg):
+        if not isinstance(canvas, FigureCanvasAgg) or REDRAW_MODE == "idle":
             canvas.draw_idle()
             return
         key = (canvas.get_width_height(physical=True), self._titles_key())
@@ -431,6 +433,11 @@ class StepFigure:
     def _titles_key(self):
         return tuple(self.titles[n].get_text() for n in self.panels)
 
+
+#: "push" (default): paint the data on the saved background and push the complete frame;
+#: "idle": ``draw_idle`` (the browser asks for a full draw; still full frames, see ``_force_full_frames``).
+#: Only to measure the two side by side (``UUVLIB_REDRAW=idle`` in the kernel's environment).
+REDRAW_MODE = os.environ.get("UUVLIB_REDRAW", "push")
 
 #: zlib level of the frames pushed to the browser: stored (0) up to this many pixels (about 1 MB at
 #: 1x device pixels), else level 1 (measured: a stored 4 MB frame at 2x halves the browser's frame rate)

@@ -17,10 +17,12 @@ pick one vehicle inside that box: the solid line.  A bad combination (a
 diverging run, an impossible gain) shows a message in the readout instead of
 raising.
 
-Layout: the sliders and the readout in a column beside the figure; in an
-output area too narrow for both, the figure moves below them (a CSS container
-query), never overlapping them and never wider than the output area.  The
-plant sliders (and MRAC's projection bounds) fold into an accordion.
+Layout: the sliders and the readout in a column beside the figure (it fits a
+1366 px laptop with JupyterLab's file browser open, and a 1024 px window with
+it closed); in an output area too narrow for both, the figure moves below the
+sliders and the readout below the figure (a CSS container query), never
+overlapping and never wider than the output area.  The plant sliders, the
+sensor noise (and MRAC's projection bounds) fold into an accordion.
 """
 
 from __future__ import annotations
@@ -135,7 +137,7 @@ COALESCE_S = 0.003
 TIGHTEN_S = 0.25
 
 #: Width (px) of the column of sliders and readout.
-CONTROLS_WIDTH = 310
+CONTROLS_WIDTH = 290
 
 #: The uncertainty band is on by default when its 16 runs cost at most this (ms, measured at construction).
 BAND_BUDGET_MS = 20.0
@@ -186,12 +188,8 @@ _CSS = """
 .uuv-explorer .uuv-readout .uuv-bad {{ color: #b00; }}
 .uuv-explorer .uuv-readout .uuv-note {{ color: #555; font-size: 12px; }}
 @container (max-width: {wide}px) {{
-  .uuv-explorer .uuv-grid {{ grid-template-columns: {cw}px minmax(0, 1fr);
-    grid-template-rows: auto auto; grid-template-areas: "controls readout" "figure figure"; }}
-}}
-@container (max-width: {narrow}px) {{
-  .uuv-explorer .uuv-grid {{ grid-template-columns: minmax(0, 1fr);
-    grid-template-rows: auto; grid-template-areas: "controls" "readout" "figure"; }}
+  .uuv-explorer .uuv-grid {{ grid-template-columns: minmax(0, {cw}px) minmax(0, 1fr);
+    grid-template-rows: auto auto auto; grid-template-areas: "controls controls" "figure figure" "readout readout"; }}
 }}
 </style>
 """
@@ -240,7 +238,7 @@ class StepExplorer:
     """
 
     def __init__(self, controller_cls, panels=None, t_final=30.0, Ts=0.01, model=None, fixed=None,
-                 continuous_update=True, figsize=(5.6, 4.2), sliders=None, band="auto", spread=0.2):
+                 continuous_update=True, figsize=(5.2, 3.8), sliders=None, band="auto", spread=0.2):
         from ._extras import require
         require("notebooks", "ipywidgets")   # a missing ipywidgets: name the extra to install
         import ipywidgets as W
@@ -339,20 +337,19 @@ class StepExplorer:
         gains = W.VBox([self.sliders[s.name] for s in self.gain_specs if s.name not in folded])
         sections = [W.VBox([self.sliders[n] for n in folded])] if folded else []
         titles = [folded_title] if folded else []
-        sections.append(W.VBox([self.sliders[s.name] for s in PLANT_SLIDERS]))
-        titles.append("true vehicle, current, T_max, step")
+        sections.append(W.VBox([self.sliders[s.name] for s in PLANT_SLIDERS] + [self.sliders["noise"]]))
+        titles.append("true vehicle, current, T_max, step, noise")
         fold = W.Accordion(children=sections, selected_index=None, layout=W.Layout(width="100%"))
         for i, t in enumerate(titles):
             fold.set_title(i, t)
         self.accordion = fold
         extra = [self.pdot_toggle] if self.pdot_toggle is not None else []
-        controls = W.VBox([gains] + extra + [self.sliders["noise"], fold, self.band_toggle],
+        controls = W.VBox([gains] + extra + [fold, self.band_toggle],
                           layout=W.Layout(width="100%"))
         controls.add_class("uuv-controls")
         dpi = self.figure.fig.dpi
         fig_w = int(round(figsize[0] * dpi))
-        css = W.HTML(_CSS.format(cw=CONTROLS_WIDTH, wide=CONTROLS_WIDTH + 14 + fig_w + 8,
-                                 narrow=CONTROLS_WIDTH + 14 + 280),
+        css = W.HTML(_CSS.format(cw=CONTROLS_WIDTH, wide=CONTROLS_WIDTH + 14 + fig_w + 8),
                      layout=W.Layout(height="0px", margin="0", padding="0", overflow="hidden"))
         grid = W.Box([controls, self.readout, view], layout=W.Layout(width="100%"))
         grid.add_class("uuv-grid")

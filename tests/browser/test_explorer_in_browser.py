@@ -2,8 +2,9 @@
 
 For every chapter notebook that builds a ``StepExplorer``, its explorer cell runs in a small
 notebook (``%matplotlib widget``, ``import uuvlib as uv``, the cell itself), at three screens:
-``laptop`` (1366x768, device scale factor 1), ``hidpi`` (1366x768, factor 2: Retina and 150-200 %
-laptops) and ``narrow`` (1024x700).  Then, with Playwright's mouse (no key presses):
+``laptop`` (1366x768, device scale factor 1, JupyterLab's file browser open), ``hidpi``
+(1366x768, factor 2: Retina and 150-200 % laptops) and ``narrow`` (1024x700: the layout is checked
+with the file browser open -- the figure moves below the sliders -- and then closed).  Then, with Playwright's mouse (no key presses):
 
 * 2 s drags of the first gain slider (60 mouse moves per second, there and back) and clicks
   on its track (how many: ``WORK``); after each, once the kernel and the browser are idle, the browser's canvas
@@ -343,6 +344,15 @@ def test_explorer_frames_equal_the_kernel_figure_and_fit_the_screen(chapter, scr
     sess = Session(page, lab, name, tmp_path)
     checks = [sess.compare("after loading")]
 
+    crowded = None
+    if screen == "narrow":
+        # first with JupyterLab's file browser open (a 590 px output area): stacked, nothing overlaps or
+        # overflows, the figure in view with the slider (the readout is below it); then closed
+        _scroll_first_slider_to_top(page)
+        lay0 = page.evaluate(JS_LAYOUT)
+        crowded = {"layout": lay0, "problems": _layout_problems(lay0), "in_view": _in_view(lay0)}
+        page.evaluate("() => window.jupyterapp.shell.collapseLeft()")
+        page.wait_for_timeout(800)
     _scroll_first_slider_to_top(page)
     lay = page.evaluate(JS_LAYOUT)
     problems = _layout_problems(lay)
@@ -372,6 +382,7 @@ def test_explorer_frames_equal_the_kernel_figure_and_fit_the_screen(chapter, scr
         "drags": drags, "kernel_ms": statistics.median(kernel_ms) if kernel_ms else float("nan"),
         "wrong_pixels": [c["wrong_pixels"] for c in checks], "checks": checks,
         "layout": lay, "layout_problems": problems, "in_view_with_first_slider": view,
+        "file_browser_open": crowded,
         "js_errors": page.js_errors[:5]}
 
     wrong = [c for c in checks if c["wrong_pixels"]]
@@ -380,3 +391,6 @@ def test_explorer_frames_equal_the_kernel_figure_and_fit_the_screen(chapter, scr
                                  f"browser {c['browser_shape']} vs kernel {c['kernel_shape']}" for c in wrong))
     assert not problems, problems
     assert all(view.values()), f"not in view with the first slider at the top: {view}; layout {lay}"
+    if crowded is not None:
+        assert not crowded["problems"], f"file browser open: {crowded['problems']}"
+        assert crowded["in_view"]["figure"], f"file browser open: figure not in view {crowded['layout']}"
