@@ -255,3 +255,6 @@ def test_run_corners_gives_one_batch_result_for_float_only_and_array_laws():
     assert a.p.shape == b.p.shape == (16, len(b.t))
     np.testing.assert_allclose(a.p, b.p, atol=1e-9)
     assert np.ptp(a.p[:, -1]) > 1e-3          # 16 different vehicles, not one vehicle 16 times
+    ma, mb = a.metrics(), b.metrics()          # metrics work on the stacked result as on the batch one
+    np.testing.assert_allclose(ma.settling_time, mb.settling_time)
+    np.testing.assert_allclose(ma.thrust_effort, mb.thrust_effort, rtol=1e-9)

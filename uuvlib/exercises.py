@@ -642,7 +642,17 @@ def run_corners(make, reference=1.0, t_final=20.0, v_c=0.0, spread=0.2, **simula
     runs = [uv.simulate(make(), corners[k], reference=reference, t_final=t_final, **simulate_kwargs)
             for k in range(corners.n)]
     first = runs[0]
-    return uv.SimResult(t=first.t, p=np.stack([r.p for r in runs]), v=np.stack([r.v for r in runs]),
-                        thrust=np.stack([r.thrust for r in runs]), r=first.r,
-                        signals={k: np.stack([r.signals[k] for r in runs]) for k in first.signals},
-                        controller=first.controller, plant=corners)
+    stacked = dict(t=first.t, p=np.stack([r.p for r in runs]), v=np.stack([r.v for r in runs]),
+                   thrust=np.stack([r.thrust for r in runs]), r=first.r,
+                   signals={k: np.stack([r.signals[k] for r in runs]) for k in first.signals},
+                   controller=first.controller, plant=corners)
+    # the fields newer SimResults carry per vehicle (measured states, full-rate effort, ...), stacked alike
+    import dataclasses
+    for f in dataclasses.fields(uv.SimResult):
+        if f.name not in stacked and f.name != "x0":
+            vals = [getattr(r, f.name, None) for r in runs]
+            if all(isinstance(x, (np.ndarray, float, int)) and not isinstance(x, bool) for x in vals) and f.name != "Ts":
+                stacked[f.name] = np.stack([np.asarray(x, dtype=float) for x in vals])
+            elif vals[0] is not None:
+                stacked[f.name] = vals[0]
+    return uv.SimResult(**stacked)
