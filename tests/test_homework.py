@@ -7,7 +7,8 @@ For every assignment ``homework/source/<a>/``:
 * the instructor's solution, submitted as a student, gets full marks;
 * the untouched student version gets 0 on every autograded cell, and autograding does not crash;
 * each planted wrong submission (a flipped sign, a law that ignores the current, a design for the nominal
-  vehicle only, ...) loses exactly the points of the task it breaks, and the feedback names the failing check.
+  vehicle only, ...) loses exactly the points of the task it breaks, and the feedback names the failing check;
+  a right law written for floats only (``max``/``min`` instead of ``uv.sat``) keeps full marks.
 
 Everything (the copy, the gradebook SQLite database, the submissions) lives in pytest's tmp_path; nothing
 is written into the repository.
@@ -36,6 +37,9 @@ PLANTED = {
                                ["t2_tests"], "wrong sign"),
         "nominal-only-design": ([("t3_solution", "kp, ki, kd = 100.0, 20.0, 40.0", "kp, ki, kd = 80.0, 20.0, 20.0")],
                                 ["t3_tests"], "corners"),
+        # not wrong: a right law written for floats only (builtins max/min) must get full marks too
+        "right-but-floats-only": ([("t2_solution", "T = uv.sat(T_unsat, self.model.T_max)",
+                                    "T = max(-self.model.T_max, min(self.model.T_max, T_unsat))")], [], None),
     },
     "hw2-backstepping": {
         "ignores-current": ([("t2_solution", "zeta = -mdl.v_c - self.k1 * e", "zeta = -self.k1 * e"),
@@ -213,13 +217,15 @@ def test_untouched_student_version_gets_zero_on_every_autograded_cell(graded):
 def test_planted_wrong_submissions_lose_exactly_their_task_and_feedback_names_it(graded):
     full = graded.grades("solution")
     planted = PLANTED[graded.assignment]
-    assert len(planted) >= 2
+    assert sum(1 for _, broken, _ in planted.values() if broken) >= 2
     for sid, (_, broken, phrase) in planted.items():
         grades = graded.grades(sid)
         lost = {gid for gid, (score, top) in grades.items() if score < top}
         assert lost == set(broken), f"{sid}: lost points on {sorted(lost)}, expected only {broken}"
         assert all(grades[g][0] == 0 for g in broken), (sid, grades)
         assert sum(s for s, _ in grades.values()) == sum(t for _, t in full.values()) - sum(full[g][1] for g in broken)
+        if not broken:          # a right submission written differently: full marks
+            continue
         err = graded.errors(sid).get(broken[0], "")
         assert phrase in err, f"{sid}: the failing check of {broken[0]} does not say {phrase!r}:\n{err}"
     sid = next(iter(planted))
