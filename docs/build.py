@@ -37,7 +37,7 @@ REPO = Path(__file__).resolve().parents[1]
 DOCS = REPO / "docs"
 WIDGET_VIEW = "application/vnd.jupyter.widget-view+json"
 MPL_WIDGET = re.compile(r"^(\s*)%matplotlib\s+(widget|ipympl)\s*$", re.M)
-CELL_TIMEOUT = 600  # s per cell: a limit against hanging only
+CELL_TIMEOUT = 300  # s per cell: a limit against hanging only (the slowest chapter takes ~15 s in all)
 
 LIVE_NOTE_HTML = (
     '<div class="admonition note uuv-live-note"><p class="admonition-title">Live explorer</p>'
