@@ -147,7 +147,7 @@ def test_log_sliders_say_so_and_every_slider_has_a_unit():
         ex = explorer(C, t_final=5.0)
         for spec in ex.gain_specs + W.PLANT_SLIDERS + (W.NOISE_SLIDER,):
             label = ex.sliders[spec.name].description
-            assert ("(log scale)" in label) == spec.log, label
+            assert ("(log)" in label) == spec.log, label
             assert re.search(r"\[.+\]", label), label
 
 

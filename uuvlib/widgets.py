@@ -45,7 +45,7 @@ class Slider:
     """A slider spec: ``name`` is the keyword it feeds; ``label`` shows its unit.
 
     ``log=True`` makes a logarithmic slider: ``min``, ``max``, ``step`` and ``default``
-    are then base-10 exponents, and the label says "(log scale)".
+    are then base-10 exponents, and the label says "(log)".
     """
 
     name: str
@@ -155,7 +155,7 @@ def make_slider(spec: Slider, continuous_update=True):
     """An ipywidgets slider for ``spec`` (log sliders say so in their label)."""
     import ipywidgets as W
 
-    label = spec.label + (" (log scale)" if spec.log else "")
+    label = spec.label + (" (log)" if spec.log else "")
     common = dict(description=label, description_allow_html=False, continuous_update=continuous_update,
                   style={"description_width": "42%"}, layout=W.Layout(width="100%", margin="1px 0"))
     if spec.log:
