@@ -28,7 +28,6 @@ sensor noise (and MRAC's projection bounds) fold into an accordion.
 from __future__ import annotations
 
 import asyncio
-import copy
 import html
 import time
 from dataclasses import dataclass
@@ -139,9 +138,6 @@ TIGHTEN_S = 0.25
 #: Width (px) of the column of sliders and readout.
 CONTROLS_WIDTH = 290
 
-#: The uncertainty band is on by default when its 16 runs cost at most this (ms, measured at construction).
-BAND_BUDGET_MS = 20.0
-
 
 def _lookup(table, cls):
     """``table[k]`` for the first class ``k`` in ``cls``'s MRO (a subclass inherits its parent's entry)."""
@@ -217,9 +213,9 @@ class StepExplorer:
     figsize : (float, float), inches
     band : bool or "auto"
         The uncertainty band (the 16 corners of the ``spread`` box around ``model``):
-        "auto" (default) turns it on when its runs cost at most :data:`BAND_BUDGET_MS` here
-        (measured once at construction), and never for a controller without a SPECS entry
-        (a student's controller may not accept arrays).  A checkbox toggles it.
+        "auto" (default) turns it on for the built-in laws when they run compiled (numba), off
+        with ``NUMBA_DISABLE_JIT=1`` (0.1-0.4 s per update) and for a controller without a SPECS
+        entry (a student's controller may not accept arrays).  A checkbox toggles it.
     spread : float in [0, 1)
         Relative size of the box (0.2: the notes' +-20 %).
 
@@ -306,7 +302,12 @@ class StepExplorer:
         self.timings = []
         on = band is True
         if band == "auto" and spec is not None and sliders is None:
-            on = self._band_cost_ms() <= BAND_BUDGET_MS
+            # on where the 16 runs are compiled (numba: 4-30 ms with the plot, measured in
+            # tests/browser/test_explorer_in_browser.py); with NUMBA_DISABLE_JIT=1 or no numba they
+            # cost 0.1-0.4 s, and the band stays off unless asked for
+            from . import _jit
+
+            on = bool(_jit.ENABLED)
         self.band_toggle = W.Checkbox(value=on, indent=False, layout=W.Layout(width="100%"),
                                       description=f"uncertainty band: 16 corners, ±{100 * self.spread:g} % box")
         for s in self.sliders.values():
@@ -356,21 +357,6 @@ class StepExplorer:
         root = W.VBox([css, grid], layout=W.Layout(width="100%"))
         root.add_class("uuv-explorer")
         return root
-
-    def _band_cost_ms(self):
-        """Estimated cost of the band's runs (ms): 16 corners for 2 s of simulated time, scaled to t_final."""
-        ctrl, plant, step = self.build(self.values_default())
-        short = min(self.t_final, 2.0)
-        corners = self.model.replace(v_c=plant.v_c, T_max=plant.T_max).corners(self.spread)
-        best = np.inf
-        for _ in range(2):              # the first may compile
-            t0 = time.perf_counter()
-            try:
-                simulate(ctrl, corners, reference=step, t_final=short)
-            except Exception:           # noqa: BLE001 - no band for a controller that cannot run a batch
-                return np.inf
-            best = min(best, time.perf_counter() - t0)
-        return best * 1e3 * self.t_final / short
 
     # -- pure part: slider values -> (controller, plant, reference)
     def values(self) -> dict:
