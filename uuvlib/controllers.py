@@ -146,11 +146,14 @@ class Controller:
             p, v = x
         except (TypeError, ValueError):
             raise TypeError(f"x must be the state (p, v) in (m, m/s); got {x!r:.60}") from None
+        # one call from Python: the law's plain-Python source (the same function the compiled loop runs,
+        # a few microseconds here, without a compiled dispatch per call)
+        law = on_arrays(self._law)
         if np.ndim(p) == 0 and np.ndim(v) == 0 and np.ndim(r) == 0:
             sig = np.empty(self._n_signals)
-            T = self._law(self._g, self._s, _real("x[0] (p)", p), _real("x[1] (v)", v), _real("r", r), sig)
+            T = law(self._g, self._s, _real("x[0] (p)", p), _real("x[1] (v)", v), _real("r", r), sig)
             self.signals = self._unpack(sig)
-            return T
+            return float(T)
         # arrays: one memory per element, the same law on each
         p, v, r = np.broadcast_arrays(*(V.real_array(name, a, allowed=" a real number or array of real numbers")
                                         for name, a in (("x[0] (p)", p), ("x[1] (v)", v), ("r", r))))
@@ -160,7 +163,7 @@ class Controller:
         sig = np.empty((n, self._n_signals))
         T = np.empty(n)
         for i in range(n):
-            T[i] = self._law(self._g, self._S[i], p.flat[i], v.flat[i], r.flat[i], sig[i])
+            T[i] = law(self._g, self._S[i], float(p.flat[i]), float(v.flat[i]), float(r.flat[i]), sig[i])
         self.signals = self._unpack(sig.T)
         return T.reshape(p.shape)
 
