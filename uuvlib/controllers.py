@@ -167,6 +167,22 @@ class Controller:
         self.signals = self._unpack(sig.T)
         return T.reshape(p.shape)
 
+    # the law's memory by index: s[i] for one controller, a column of the per-element memory after
+    # update() with arrays; setting an array gives each element its own memory
+    def _memory_get(self, i):
+        return self._s[i] if self._S is None else self._S[:, i].copy()
+
+    def _memory_set(self, name, i, value, unit):
+        if np.ndim(value) == 0:
+            self._s[i] = V.real_scalar(name, value, unit=unit)
+            if self._S is not None:
+                self._S[:, i] = self._s[i]
+            return
+        arr = V.real_array(name, value, ndim=1, unit=unit)
+        if self._S is None or self._S.shape[0] != arr.size:
+            self._S = np.repeat(self._s[None, :], arr.size, axis=0)
+        self._S[:, i] = arr
+
     @property
     def _n_signals(self):
         return sum(max(1, c) for _, c in self._layout)
@@ -334,26 +350,26 @@ class PID(Controller):
 
     @property
     def integrator(self):
-        """``int e dt`` (m s), including the anti-windup correction (memory of the law; settable)."""
-        return self._s[0]
+        """``int e dt`` (m s), including the anti-windup correction (memory of the law; settable, float or (n,))."""
+        return self._memory_get(0)
 
     @integrator.setter
     def integrator(self, value):
-        self._s[0] = V.real_scalar("integrator", value, unit="m s")
+        self._memory_set("integrator", 0, value, "m s")
 
     @property
     def error_d1(self):
-        """``e`` at the previous sample (m), for the trapezoidal rule (settable)."""
-        return self._s[1]
+        """``e`` at the previous sample (m), for the trapezoidal rule (settable, float or (n,))."""
+        return self._memory_get(1)
 
     @error_d1.setter
     def error_d1(self, value):
-        self._s[1] = V.real_scalar("error_d1", value, unit="m")
+        self._memory_set("error_d1", 1, value, "m")
 
     @property
     def pdot(self):
         """The dirty derivative of ``p`` (m/s), when ``sigma`` is set."""
-        return self._s[3]
+        return self._memory_get(3)
 
 
 # ---------------------------------------------------------------------------

@@ -196,18 +196,18 @@ class LQR(Controller):
 
     @property
     def integrator(self):
-        """``x_I = int (p - r) dt`` (m s), including the anti-windup correction (memory of the law; settable)."""
-        return self._s[0]
+        """``x_I = int (p - r) dt`` (m s), including the anti-windup correction (memory; settable, float or (n,))."""
+        return self._memory_get(0)
 
     @integrator.setter
     def integrator(self, value):
-        self._s[0] = V.real_scalar("integrator", value, unit="m s")
+        self._memory_set("integrator", 0, value, "m s")
 
     @property
     def error_d1(self):
-        """``p - r`` at the previous sample (m), for the trapezoidal rule (settable)."""
-        return self._s[1]
+        """``p - r`` at the previous sample (m), for the trapezoidal rule (settable, float or (n,))."""
+        return self._memory_get(1)
 
     @error_d1.setter
     def error_d1(self, value):
-        self._s[1] = V.real_scalar("error_d1", value, unit="m")
+        self._memory_set("error_d1", 1, value, "m")

@@ -506,7 +506,8 @@ class MRAC(LQR):
             if self._S is not None:
                 self._S[:, _S_TH:_S_TH + 3] = value
         else:
-            self._S = np.repeat(self._s[None, :], value.shape[0], axis=0)
+            if self._S is None or self._S.shape[0] != value.shape[0]:
+                self._S = np.repeat(self._s[None, :], value.shape[0], axis=0)
             self._S[:, _S_TH:_S_TH + 3] = value
 
 
