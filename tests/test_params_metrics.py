@@ -118,3 +118,35 @@ def test_batch_metrics_give_a_state_per_vehicle():
     m = uv.simulate(uv.PID(nom, ki=0.0), truth, 1.0, t_final=30.0).metrics()
     assert m.state.shape == (16,) and set(m.state) == {"offset"}
     assert np.all(m.overshoot < 5.0)
+
+
+# --------------------------------------------------------------------------- issue 14, item 4
+def test_regulation_is_detected_for_a_step_that_is_zero_up_to_rounding():
+    nom = uv.VehicleParams()
+    # 0.1 + 0.2 != 0.3 in floating point: a vehicle on target all along
+    m = uv.simulate(uv.PID(nom), nom, 0.3, x0=(0.1 + 0.2, 0.0)).metrics()
+    assert m.settled and m.state == "settled" and m.overshoot == 0.0
+
+
+def test_a_run_continued_from_a_settled_state_has_no_overshoot():
+    nom = uv.VehicleParams()
+    first = uv.simulate(uv.PID(nom), nom, 1.0, t_final=60.0)
+    assert abs(first.p[-1] - 1.0) < 1e-6
+    m = uv.simulate(uv.PID(nom), nom, 1.0, t_final=20.0, x0=(first.p[-1], first.v[-1])).metrics()
+    assert m.settled and m.overshoot == 0.0          # was 170,011,123 %: the "step" was 1e-7 m
+
+
+def test_effort_and_saturated_time_do_not_depend_on_the_decimation():
+    nom = uv.VehicleParams()
+    full = uv.simulate(uv.PID(nom), nom, 20.0, t_final=80.0).metrics()
+    thin = uv.simulate(uv.PID(nom), nom, 20.0, t_final=80.0, record_every=499).metrics()
+    assert full.saturated_time > 10.0
+    assert thin.saturated_time == pytest.approx(full.saturated_time, abs=1e-9)      # 39.9 s vs 68.2 s before
+    assert thin.thrust_effort == pytest.approx(full.thrust_effort, rel=1e-12)
+
+
+def test_summary_of_batch_metrics_gives_the_worst_case():
+    nom = uv.VehicleParams()
+    text = uv.simulate(uv.FeedbackLinearization(nom), nom.replace(v_c=0.5).corners(), 1.0).metrics().summary()
+    assert text.startswith("16 vehicles: settled 0/16 (not settled: offset 16)")
+    assert "worst |offset|" in text

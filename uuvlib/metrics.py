@@ -32,6 +32,7 @@ settled:
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -134,9 +135,20 @@ class StepMetrics:
         return f"did not settle: still moving (p-p {self.peak_to_peak:.3g} m over the last quarter)"
 
     def summary(self) -> str:
-        """One line of text (single vehicle); the widgets show a table instead."""
+        """One line of text: for one vehicle its metrics, for a batch the worst case (the widgets show a table)."""
         def fmt(x, unit, nd=2):
             return "—" if not np.isfinite(x) else f"{_num(x, f'.{nd}f')} {unit}"
+        if np.ndim(self.settled):
+            n, ok = np.size(self.settled), int(np.sum(self.settled))
+            states = ", ".join(f"{k} {int(np.sum(self.state == k))}" for k in ("offset", "limit cycle", "moving")
+                               if np.any(self.state == k))
+            worst = (lambda a: float(np.nanmax(a)) if np.any(np.isfinite(a)) else np.nan)
+            return (f"{n} vehicles: settled {ok}/{n}" + (f" (not settled: {states})" if states else "")
+                    + f"; worst settling {fmt(worst(np.where(self.settled, self.settling_time, np.nan)), 's')}"
+                    + f"; worst overshoot {fmt(worst(self.overshoot), '%', 1)}"
+                    + f"; worst |offset| {fmt(worst(np.abs(self.steady_state_error)), 'm', 4)}"
+                    + f"; peak thrust {fmt(float(np.max(self.peak_thrust)), 'N', 1)}"
+                    + f"; saturated up to {fmt(float(np.max(self.saturated_time)), 's')}")
         return (f"rise {fmt(self.rise_time, 's')}; {self.verdict()}; overshoot {fmt(self.overshoot, '%', 1)}; "
                 f"peak thrust {fmt(self.peak_thrust, 'N', 1)}; saturated {fmt(self.saturated_time, 's')}")
 
@@ -173,6 +185,10 @@ def _state(t, p, step, e_final, threshold):
     return "moving", False, ptp
 
 
+#: A "step" smaller than this (m) is regulation: rise, settling and overshoot relative to it would be noise.
+REGULATION_STEP = 1e-6
+
+
 def _one(t, p, T, r_final, T_max, threshold):
     import control as ct
 
@@ -183,6 +199,10 @@ def _one(t, p, T, r_final, T_max, threshold):
     effort = float(np.sum(np.abs(T[:-1]) * np.diff(t))) if t.size > 1 else 0.0
     sat_time = float(np.sum(dt[np.abs(T) >= T_max * (1 - 1e-9)]))
     e_final = float(p[-1] - r_final)
+    if abs(step) < REGULATION_STEP:
+        # no step to measure (r = p(0) up to rounding, e.g. a run continued from where another settled):
+        # regulation, judged against the band of a 1 m step
+        step = 0.0
     state, settled, ptp = _state(t, p, step, e_final, threshold)
     e_ss = e_final if state in ("settled", "offset") else np.nan
     if step == 0.0:
@@ -225,8 +245,14 @@ def step_metrics(result, threshold: float = 0.02) -> StepMetrics:
     t, r_final = result.t, float(result.r[-1])
     T_max = result.plant.T_max
     if result.p.ndim == 1:
-        return _one(t, result.p, result.thrust, r_final, float(T_max), threshold)
-    Tm = np.broadcast_to(T_max, result.p.shape[:1])
-    rows = [_one(t, result.p[i], result.thrust[i], r_final, float(Tm[i]), threshold)
-            for i in range(result.p.shape[0])]
-    return StepMetrics(**{f.name: np.array([getattr(m, f.name) for m in rows]) for f in fields(StepMetrics)})
+        m = _one(t, result.p, result.thrust, r_final, float(T_max), threshold)
+    else:
+        Tm = np.broadcast_to(T_max, result.p.shape[:1])
+        rows = [_one(t, result.p[i], result.thrust[i], r_final, float(Tm[i]), threshold)
+                for i in range(result.p.shape[0])]
+        m = StepMetrics(**{f.name: np.array([getattr(r, f.name) for r in rows]) for f in fields(StepMetrics)})
+    # the loop counts the effort and the time at the limit at the full sample rate: use those, not the
+    # (possibly decimated) recorded samples
+    full = {k: getattr(result, k, None) for k in ("thrust_effort", "saturated_time")}
+    full = {k: (np.asarray(v, dtype=float) if np.ndim(v) else float(v)) for k, v in full.items() if v is not None}
+    return dataclasses.replace(m, **full) if full else m
