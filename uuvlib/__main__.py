@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -28,6 +29,8 @@ COLUMNS = ("rise_time", "settling_time", "overshoot", "steady_state_error", "pea
 HEADER = ("controller", "end of the run", "rise [s]", "settling 2 % [s]", "overshoot beyond the final value [%]",
           "e_ss = p − r at 40 s [m]", "predicted offset [m]", "peak |T| [N]", "∫|T|dt [N s]", "saturated [s]")
 CSV_EXTRA = ("state", "settled", "predicted_offset")
+#: The files the report writes into --out.
+OUTPUTS = ("comparison.png", "metrics.md", "report.md", "metrics.csv")
 UNITS = {"m": "kg", "mu1": "kg/m", "mu2": "kg s²/m³", "alpha": "", "T_max": "N", "v_c": "m/s"}
 SYMBOLS = {"m": "m", "mu1": "μ₁", "mu2": "μ₂", "alpha": "α", "T_max": "T_max", "v_c": "v_c"}
 
@@ -162,37 +165,85 @@ def comparison_figure(truth, results, t_final, step):
     return fig
 
 
+def _write(path: Path, data: bytes):
+    """Write ``data`` to ``path`` without following a symlink (one planted in DIR is refused, not followed)."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_NOFOLLOW", 0)
+    try:
+        fd = os.open(path, flags, 0o644)
+    except OSError as exc:
+        if path.is_symlink():
+            raise OSError(f"{path} is a symbolic link; the report does not write through links (remove it)") from None
+        raise OSError(f"cannot write {path}: {exc.strerror}") from None
+    with os.fdopen(fd, "wb") as fh:
+        fh.write(data)
+
+
+def _output_dir(parser, name):
+    """The output directory, created if missing and checked to be writable before anything is simulated."""
+    out = Path(name)
+    if out.exists() and not out.is_dir():
+        parser.error(f"--out must be a directory; {out} exists and is not one")
+    links = [f for f in OUTPUTS if (out / f).is_symlink()]
+    if links:
+        parser.error(f"--out {out}: {', '.join(links)} is a symbolic link; the report does not write through links "
+                     "(remove it, or choose another directory)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".uuvlib-write-test-{os.getpid()}"
+        _write(probe, b"")
+        probe.unlink()
+    except OSError as exc:
+        parser.error(f"--out {out}: cannot write there ({getattr(exc, 'strerror', None) or exc})")
+    return out
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m uuvlib", description=__doc__.splitlines()[0])
     parser.add_argument("--out", required=True, help="output directory (created if missing)")
-    parser.add_argument("--t-final", type=float, default=40.0, help="simulated time, s (default 40)")
-    parser.add_argument("--step", type=float, default=1.0, help="step size, m (default 1)")
+    parser.add_argument("--t-final", type=float, default=40.0, help="simulated time, s, in [0.01, 1e5] (default 40)")
+    parser.add_argument("--step", type=float, default=1.0, help="step size, m, in [-1000, 1000] (default 1)")
     args = parser.parse_args(argv)
-    if not args.t_final > 0:
-        parser.error(f"--t-final must be > 0 s; got {args.t_final}")
+    # check the arguments and the directory first: a bad value must not cost six simulations
+    if not (math.isfinite(args.t_final) and 0.01 <= args.t_final <= 1e5):
+        parser.error(f"--t-final must be a number of seconds in [0.01, 1e5]; got {args.t_final}")
+    if abs(round(args.t_final / 0.01) * 0.01 - args.t_final) > 1e-9 * args.t_final:
+        parser.error(f"--t-final must be a whole number of sample periods (0.01 s); got {args.t_final}")
+    if not (math.isfinite(args.step) and abs(args.step) <= 1000.0):
+        parser.error(f"--step must be a number of metres in [-1000, 1000]; got {args.step}")
+    out = _output_dir(parser, args.out)
+
+    import io
 
     import matplotlib
 
     matplotlib.use("Agg")
+    import uuvlib as uv
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    truth, results = run_scenario(args.t_final, args.step)
+    try:
+        truth, results = run_scenario(args.t_final, args.step)
+    except (ValueError, MemoryError, uv.SimulationDiverged) as exc:
+        parser.error(f"the scenario could not be simulated: {exc}")
     predicted = predicted_offsets(truth, results, args.step)
     fig = comparison_figure(truth, results, args.t_final, args.step)
-    fig.savefig(out / "comparison.png", dpi=100)
+    png = io.BytesIO()
+    fig.savefig(png, format="png", dpi=100)
     table = markdown_table(results, predicted, args.t_final)
-    (out / "metrics.md").write_text(table, encoding="utf-8")
-    (out / "report.md").write_text(report_markdown(truth, results, predicted, args.t_final, args.step),
-                                   encoding="utf-8")
-    with open(out / "metrics.csv", "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(("controller",) + COLUMNS + CSV_EXTRA)
-        for name, res in results.items():
-            m = res.metrics()
-            pred = predicted.get(name)
-            w.writerow([name] + [repr(float(getattr(m, c))) for c in COLUMNS]
-                       + [m.state, bool(m.settled), "" if pred is None else repr(pred)])
+    rows = io.StringIO(newline="")
+    w = csv.writer(rows)
+    w.writerow(("controller",) + COLUMNS + CSV_EXTRA)
+    for name, res in results.items():
+        m = res.metrics()
+        pred = predicted.get(name)
+        w.writerow([name] + [repr(float(getattr(m, c))) for c in COLUMNS]
+                   + [m.state, bool(m.settled), "" if pred is None else repr(pred)])
+    files = {"comparison.png": png.getvalue(), "metrics.md": table.encode("utf-8"),
+             "report.md": report_markdown(truth, results, predicted, args.t_final, args.step).encode("utf-8"),
+             "metrics.csv": rows.getvalue().encode("utf-8")}
+    try:
+        for fname, data in files.items():
+            _write(out / fname, data)
+    except OSError as exc:
+        parser.error(str(exc))
     sys.stdout.write(table)
     sys.stdout.write("\n" + explanation(truth, results, predicted))
     return 0
