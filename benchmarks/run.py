@@ -620,7 +620,6 @@ def fig_jit(table, state):
 def fig_noise(table, state):
     for C in uv.CONTROLLERS:
         c = C(BELIEF, TS)
-        clean = noisy = fresh = None
         t_clean, t_noisy, t_fresh = [], [], []
         for _ in range(7):          # interleaved, so that a change of load hits all three
             t_clean += timed(lambda: uv.simulate(c, TRUTH, 1.0, T_FINAL), repeat=3)[0]

@@ -212,6 +212,22 @@ def _real(name, value):
     return V.real_scalar(name, value)
 
 
+class _Memory:
+    """One slot ``s[index]`` of a compiled law's memory, as an attribute (settable, float or one per element)."""
+
+    def __init__(self, index, unit, doc):
+        self.index, self.unit, self.__doc__ = index, unit, doc
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+    def __get__(self, obj, owner=None):
+        return self if obj is None else obj._memory_get(self.index)
+
+    def __set__(self, obj, value):
+        obj._memory_set(self.name, self.index, value, self.unit)
+
+
 def _item(x):
     return float(x) if np.ndim(x) == 0 else np.array(x)
 
@@ -348,28 +364,9 @@ class PID(Controller):
         self._freeze()
         self.reset()
 
-    @property
-    def integrator(self):
-        """``int e dt`` (m s), including the anti-windup correction (memory of the law; settable, float or (n,))."""
-        return self._memory_get(0)
-
-    @integrator.setter
-    def integrator(self, value):
-        self._memory_set("integrator", 0, value, "m s")
-
-    @property
-    def error_d1(self):
-        """``e`` at the previous sample (m), for the trapezoidal rule (settable, float or (n,))."""
-        return self._memory_get(1)
-
-    @error_d1.setter
-    def error_d1(self, value):
-        self._memory_set("error_d1", 1, value, "m")
-
-    @property
-    def pdot(self):
-        """The dirty derivative of ``p`` (m/s), when ``sigma`` is set."""
-        return self._memory_get(3)
+    integrator = _Memory(0, "m s", "``int e dt`` (m s), including the anti-windup correction.")
+    error_d1 = _Memory(1, "m", "``e`` at the previous sample (m), for the trapezoidal rule.")
+    pdot = _Memory(3, "m/s", "The dirty derivative of ``p`` (m/s), when ``sigma`` is set.")
 
 
 # ---------------------------------------------------------------------------

@@ -15,7 +15,7 @@ import numpy as np
 
 from . import _validate as V
 from ._jit import njit
-from .controllers import ANTIWINDUP, AW_BACK, AW_NOTES, Controller, _constants
+from .controllers import ANTIWINDUP, AW_BACK, AW_NOTES, Controller, _constants, _Memory
 from .plant import sat as _sat
 
 #: State matrix of the integrator-augmented model, section 9.1.1.
@@ -194,20 +194,5 @@ class LQR(Controller):
         self._freeze()
         self.reset()
 
-    @property
-    def integrator(self):
-        """``x_I = int (p - r) dt`` (m s), including the anti-windup correction (memory; settable, float or (n,))."""
-        return self._memory_get(0)
-
-    @integrator.setter
-    def integrator(self, value):
-        self._memory_set("integrator", 0, value, "m s")
-
-    @property
-    def error_d1(self):
-        """``p - r`` at the previous sample (m), for the trapezoidal rule (settable, float or (n,))."""
-        return self._memory_get(1)
-
-    @error_d1.setter
-    def error_d1(self, value):
-        self._memory_set("error_d1", 1, value, "m")
+    integrator = _Memory(0, "m s", "``x_I = int (p - r) dt`` (m s), including the anti-windup correction.")
+    error_d1 = _Memory(1, "m", "``p - r`` at the previous sample (m), for the trapezoidal rule.")
