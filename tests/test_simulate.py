@@ -239,3 +239,22 @@ def test_absurd_plants_get_a_message_not_an_overflow(kwargs, match):
     x0 = kwargs.pop("x0", (0.0, 0.0))
     with pytest.raises(ValueError, match=match):
         uv.simulate(uv.PID(nom), nom.replace(**kwargs), 1.0, t_final=1.0, x0=x0)
+
+
+def test_a_python_controller_runs_on_a_batch_plant_and_equals_its_single_runs():
+    class Vectorized(uv.Controller):
+        """A PD law written with numpy operations: it takes floats or (n,) arrays."""
+
+        def update(self, x, r):
+            p, v = x
+            T = np.clip(-40.0 * (p - r) - 40.0 * v, -self.model.T_max, self.model.T_max)
+            self.signals = {"T_law": T}
+            return T
+
+    nom = uv.VehicleParams()
+    corners = nom.replace(v_c=0.3).corners()
+    batch = uv.simulate(Vectorized(nom, 0.01), corners, 1.0, t_final=5.0)
+    assert batch.p.shape == (16, 501) and batch.signals["T_law"].shape == (16, 501)
+    for i in (0, 7, 15):
+        single = uv.simulate(Vectorized(nom, 0.01), corners[i], 1.0, t_final=5.0)
+        np.testing.assert_allclose(batch.p[i], single.p, rtol=1e-12, atol=1e-12)
