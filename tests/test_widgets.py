@@ -154,3 +154,17 @@ def test_log_sliders_say_so_and_every_slider_has_a_unit():
 def test_integrator_panel_says_what_it_holds():
     ex = explorer(uv.PID, t_final=5.0)
     assert "anti-windup" in ex.figure.titles["integrator"].get_text()
+
+
+def test_mrac_readout_says_when_gamma_crosses_the_sampled_data_limit():
+    # the notes' plain gradient (normalize=0): a 20 m step at 10x the default Gamma is past the limit a < 1
+    ex = uv.widgets.StepExplorer(uv.MRAC, fixed={"normalize": 0.0}, band=False)
+    assert "adaptive step a" in ex.readout.value and "≥ 1" not in ex.readout.value
+    ex.sliders["step"].value = 20.0
+    ex.sliders["gamma_scale"].value = 10.0
+    assert "≥ 1: Γ past the sampled-data limit" in ex.readout.value
+    # the default normalized law keeps the same run well inside it
+    ok = uv.widgets.StepExplorer(uv.MRAC, band=False)
+    ok.sliders["step"].value = 20.0
+    ok.sliders["gamma_scale"].value = 10.0
+    assert "≥ 1" not in ok.readout.value and "(&lt; 1/4)" in ok.readout.value

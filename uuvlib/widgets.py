@@ -466,6 +466,11 @@ class StepExplorer:
                 ("final error", _final_error(m), _worst_offset(band)),
                 ("peak |T|", _fmt(m.peak_thrust, "N", 1), _worst(band, "peak_thrust", "N", "max", nd=1)),
                 ("at T_max", _fmt(m.saturated_time, "s"), _worst(band, "saturated_time", "s", "max"))]
+        if isinstance(self.result.controller, MRAC):
+            # the sampled adaptive loop (chapter 6, ERRATA E18): stable while a < 1, no sample-to-sample
+            # oscillation while a <= 1/4; a grows with Gamma and with |Phi| (speed, saturation)
+            rows.append(("adaptive step a", _step_ratio_text(self.result),
+                         _step_ratio_text(self.band_result) if band is not None else ""))
         head = "<th></th><th>this vehicle</th>"
         if band is not None:
             head += f"<th>worst of {len(band.settled)} corners</th>"
@@ -523,6 +528,20 @@ def _fmt(x, unit, nd=2):
     if not np.isfinite(x):
         return "—"
     return f"{_num(x, f'.{nd}f')} {unit}"
+
+
+def _step_ratio_text(res):
+    """``max a`` of an MRAC run (:func:`uuvlib.mrac_analysis.run_step_ratio`) and what it means."""
+    from .mrac_analysis import STEP_LIMIT, run_step_ratio
+
+    a = float(np.nanmax(run_step_ratio(res)))
+    if not np.isfinite(a):
+        return "—"
+    if a >= STEP_LIMIT:
+        return f"<span class='uuv-bad'>{a:.2f} ≥ 1: Γ past the sampled-data limit, Θ̂ jumps</span>"
+    if a > 0.25:
+        return f"{a:.2f} (&lt; 1 stable; &gt; 1/4: Θ̂ oscillates sample to sample)"
+    return f"{a:.3f} (&lt; 1/4)"
 
 
 def _end_state(m):
