@@ -185,9 +185,12 @@ def proj(theta, y, theta_max, eps=0.1, variant="derived"):
 @njit
 def dead_zone_factor(e_norm, e0, delta):
     """``mu(||e||) = max(0, min(1, (||e|| - delta e0) / ((1 - delta) e0)))``; 1 when ``e0 = 0``."""
-    if e0 == 0.0:
+    if e0 == 0.0 or e_norm >= e0:
         return 1.0
-    return min(1.0, max(0.0, (e_norm - delta * e0) / ((1.0 - delta) * e0)))
+    if e_norm <= delta * e0:
+        return 0.0
+    # between delta e0 and e0 the ratio lies in (0, 1): no overflow even for a tiny e0
+    return (e_norm - delta * e0) / ((1.0 - delta) * e0)
 
 
 def dead_zone(e_norm, e0, delta):
