@@ -390,12 +390,12 @@ def _pdot_constants(pdot, sigma, Ts):
 
 
 _PDOT_DOC = """pdot : {"model", "measured"}
-        How the law gets ``e' = p' = v + v_c``.  "model" (default, the notes'
-        law): ``v`` plus the *believed* current ``model.v_c``.  "measured": the
-        dirty derivative of the measured position (bandwidth ``1/sigma``), which
-        needs no belief about the current.
-    sigma : float, s
-        Bandwidth of that dirty derivative (used with ``pdot="measured"``)."""
+    How the law gets ``e' = p' = v + v_c``.  "model" (default, the notes'
+    law): ``v`` plus the *believed* current ``model.v_c``.  "measured": the
+    dirty derivative of the measured position (bandwidth ``1/sigma``), which
+    needs no belief about the current.
+sigma : float, s
+    Bandwidth of that dirty derivative (used with ``pdot="measured"``)."""
 
 
 # ---------------------------------------------------------------------------
@@ -680,7 +680,17 @@ class SlidingMode(Controller):
         return self.eps / self.k_s
 
 
+def _with_pdot_doc(doc):
+    """Insert :data:`_PDOT_DOC` at ``{pdot}`` with that line's indentation (docstrings are dedented at
+    compile time from Python 3.13 on, not before, so the indentation is read, not assumed)."""
+    lines = doc.splitlines()
+    i = next(k for k, ln in enumerate(lines) if ln.strip() == "{pdot}")
+    indent = lines[i][:len(lines[i]) - len(lines[i].lstrip())]
+    lines[i:i + 1] = [indent + ln for ln in _PDOT_DOC.splitlines()]
+    return "\n".join(lines).replace("{{", "{").replace("}}", "}")
+
+
 for _cls in (Backstepping, FeedbackLinearization, SlidingMode):
-    _cls.__doc__ = _cls.__doc__.replace("{pdot}", _PDOT_DOC).replace("{{", "{").replace("}}", "}")
+    _cls.__doc__ = _with_pdot_doc(_cls.__doc__)
 del _cls
 
