@@ -25,6 +25,7 @@ Screenshots of the explorer as a student sees it (taken once the frame equals th
 
 from __future__ import annotations
 
+import os
 import base64
 import io
 import json
@@ -317,7 +318,12 @@ def timing_report(artifacts):
               f"{r.get('wrong_pixels')}")
 
 
-@pytest.mark.parametrize("screen", list(SCREENS))
+#: UUVLIB_EXPLORER_SCREENS ("laptop,hidpi") selects screens; .ci/run uses it for the extra Pythons, where the
+#: 1024x700 layout check (independent of the Python) would only repeat the README suite's
+_SELECTED = [s for s in os.environ.get("UUVLIB_EXPLORER_SCREENS", ",".join(SCREENS)).split(",") if s in SCREENS]
+
+
+@pytest.mark.parametrize("screen", _SELECTED or list(SCREENS))
 @pytest.mark.parametrize("chapter", sorted(CHAPTER_CELLS))
 def test_explorer_frames_equal_the_kernel_figure_and_fit_the_screen(chapter, screen, lab, new_page, artifacts,
                                                                     timing_report, tmp_path):
