@@ -42,7 +42,6 @@ out here with ``math`` on floats.
 
 from __future__ import annotations
 
-import math
 
 import control as ct
 import numpy as np

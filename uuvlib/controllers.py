@@ -239,12 +239,6 @@ def _constants(*values):
     return g
 
 
-def _mismatch(model, truth):
-    """``(v_c_believed - v_c, T* true, T* believed)`` at the true station-keeping velocity."""
-    v_eq = -np.asarray(truth.v_c, dtype=float)
-    return model.v_c - truth.v_c, truth.drag(v_eq) / truth.alpha, model.drag(v_eq) / model.alpha
-
-
 # ---------------------------------------------------------------------------
 # The dirty derivative of section 2's listing, shared by PID and the pdot="measured" laws
 # ---------------------------------------------------------------------------

@@ -9,22 +9,19 @@ Chromium.  Every visible test cell must run without an error output.  Timeouts o
 from __future__ import annotations
 
 import json
-import re
 import shutil
 import time
 from pathlib import Path
 
 import pytest
+from test_notebooks_in_browser import ANSI, JS_FIND  # the chapters' browser test: one copy of each
 
 pytestmark = pytest.mark.browser
 
 REPO = Path(__file__).resolve().parents[2]
 ASSIGNMENT = "hw2-backstepping"
 RUN_TIMEOUT = 600.0
-ANSI = re.compile(r"\x1b\[[0-9;]*[A-Za-z]")
 
-JS_FIND = """const find = (path) => Array.from(window.jupyterapp.shell.widgets('main'))
-                                 .find(w => w.context && w.context.path === path);"""
 
 JS_OPEN = JS_FIND + """
 async (path) => {
