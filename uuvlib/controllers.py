@@ -105,6 +105,12 @@ class Controller:
     _state_size = 0
     #: ``(name, components)`` of the recorded signals; 0 components: a scalar.
     _layout: tuple = ()
+    #: How many numbers the law writes to ``sig`` (from ``_layout``, set per class).
+    _n_signals = 0
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        cls._n_signals = sum(max(1, c) for _, c in cls._layout)
 
     def __init__(self, model: VehicleParams, Ts: float):
         if not isinstance(model, VehicleParams):
@@ -230,13 +236,15 @@ class Controller:
             self._S = np.repeat(self._s[None, :], arr.size, axis=0)
         self._S[:, i] = arr
 
-    @property
-    def _n_signals(self):
-        return sum(max(1, c) for _, c in self._layout)
-
     def _unpack(self, sig):
         """Signals dict from a row of the law's ``sig`` output (floats, or lists for vectors)."""
         out, i = {}, 0
+        if isinstance(sig, np.ndarray) and sig.ndim == 1:      # one controller: floats in one call
+            vals = sig.tolist()
+            for name, comps in self._layout:
+                out[name] = vals[i:i + comps] if comps else vals[i]
+                i += max(1, comps)
+            return out
         for name, comps in self._layout:
             if comps:
                 out[name] = [_item(sig[i + j]) for j in range(comps)]

@@ -376,11 +376,14 @@ class _Progress:
         estimate = elapsed * self.total / done
         if done >= self.total or not (self.mode is True or estimate > PROGRESS_AFTER):
             return
-        line = (f"uuvlib.simulate: {self.what}: about {_duration(estimate)} in all "
+        if self.mode is None and not _progress_wanted(None):     # UUVLIB_PROGRESS=0
+            return
+        what = self.what() if callable(self.what) else self.what
+        line = (f"uuvlib.simulate: {what}: about {_duration(estimate)} in all "
                 "(Ctrl-C, or interrupting the kernel, stops it)")
         tqdm = _bar_class()
         if tqdm is not None:
-            self.bar = tqdm(total=self.total, initial=done, unit="sample", unit_scale=True, desc=self.what,
+            self.bar = tqdm(total=self.total, initial=done, unit="sample", unit_scale=True, desc=what,
                             leave=False, mininterval=0.5)
             if estimate > ANNOUNCE_AFTER:
                 self.bar.write(line, file=sys.stderr)
@@ -464,9 +467,9 @@ def _run_python(controller, plant_cols, x0, r, N, noise, sigma, substeps, Ts, re
     nv = plant_cols.shape[1]
     if not batch:
         b, c1, c2, v_c, T_max = (float(a[0]) for a in (b, c1, c2, v_c, T_max))
-        p, v = float(x0[0, 0]), float(x0[1, 0])
+        p, v = float(x0[0]), float(x0[1])
     else:
-        p, v = x0[0].copy(), x0[1].copy()
+        p, v = (np.broadcast_to(np.asarray(a, dtype=float), (nv,)).copy() for a in x0)
     rows = {"p": [], "v": [], "T": [], "pm": [], "vm": []}
     effort = saturated = 0.0
     sigs = []
@@ -582,6 +585,8 @@ def _check_protocol(controller):
 # ---------------------------------------------------------------------------
 _NOISE_CACHE: dict = {}
 _NO_NOISE = np.empty((0, 2, 0))
+_NO_SIGMA = np.zeros(2)
+_NO_SIGMA.setflags(write=False)
 _NO_NOISE.setflags(write=False)      # read-only like the cached draws: one compiled signature
 
 
@@ -630,6 +635,8 @@ MAX_SAMPLES = 10 ** 10
 
 
 def _count(name, value, high, default=None):
+    if type(value) is int and 1 <= value <= high:      # the common case
+        return value
     if value is None and default is not None:
         return default
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
@@ -757,7 +764,8 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
         raise ValueError(f"t_final must be >= Ts = {Ts} s; got {t_final}")
     substeps = _count("substeps", substeps, MAX_SUBSTEPS, default=0)
     record_every = _count("record_every", record_every, MAX_SAMPLES)
-    progress = _progress_wanted(progress) if progress is not None else (None if _progress_wanted(None) else False)
+    if progress is not None:     # None: automatic (the environment is read only if the run turns out long)
+        progress = _progress_wanted(progress)
     n = plant.n
     batch = n is not None
     nv = 1 if n is None else n
@@ -765,7 +773,7 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
         raise ValueError(f"x0 must be a pair (p0, v0) of floats or (n,) arrays; got {x0!r}")
     p0, v0 = x0
     if type(p0) is float and type(v0) is float and p0 - p0 == 0.0 and v0 - v0 == 0.0:
-        X0 = np.array([[p0], [v0]]) if nv == 1 else np.array([[p0], [v0]]).repeat(nv, axis=1)
+        X0 = (p0, v0)           # floats (the same for every vehicle of a batch)
         v0_max = abs(v0)
     else:
         p0 = V.real_array("x0[0] (p0)", p0, unit="m")
@@ -774,8 +782,7 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
             if a.ndim > 1 or (a.ndim == 1 and (n is None or a.shape[0] != n)):
                 want = "a float" if n is None else f"a float or shape ({n},)"
                 raise ValueError(f"{name} must be {want} to match the plant; got shape {a.shape}")
-        X0 = np.empty((2, nv))
-        X0[0], X0[1] = p0, v0
+        X0 = (p0, v0)           # floats or (n,) arrays
         v0_max = float(np.max(np.abs(v0)))
         if not batch:
             p0, v0 = float(p0), float(v0)
@@ -799,7 +806,7 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
         key = (Ts, v0_max)
         substeps = substeps_of.get(key) or substeps_of.setdefault(key, _auto_substeps(plant, Ts, v0_max, max_speed))
     noise_arr = _standard_noise(seed, nv, N) if noisy else None   # standard normal draws; scaled by sigma
-    sig_arr = np.array(sigma if sigma is not None else (0.0, 0.0))
+    sig_arr = np.array(sigma) if sigma is not None else _NO_SIGMA
 
     controller.reset()
     if builtin:
@@ -823,7 +830,11 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
             float(saturated if np.ndim(saturated) == 0 else saturated[0])
     if record_every == 1:
         t = np.arange(N + 1) * Ts
-        r_rec = np.full(N + 1, r_all[0]) if r_all.shape[0] == 1 else r_all
+        if r_all.shape[0] == 1:
+            r_rec = np.empty(N + 1)
+            r_rec.fill(r_all[0])
+        else:
+            r_rec = r_all
     else:
         keep = np.arange(0, N + 1, record_every)
         if keep[-1] != N:
@@ -849,6 +860,8 @@ def _available_memory():
 
 def _check_memory(controller, builtin, nv, K, N, noisy, callable_reference, record_every):
     """Refuse, before allocating, a run whose recorded arrays would not fit in memory."""
+    if nv * (N + 1) < 2 ** 20 and not callable_reference:     # under 256 MiB whatever the channels
+        return
     signals = controller._n_signals if builtin else max(4, len(getattr(controller, "signals", {}) or ()))
     channels = 3 + (2 if noisy else 0) + signals
     need = 8 * (nv * K * channels + (2 * nv * (N + 1) if noisy else 0) + (N + 1 if callable_reference else 0))
@@ -869,13 +882,14 @@ def _run_compiled(ctrl, plant_cols, X0, r_all, N, noise_arr, sigma, substeps, Ts
                   progress):
     nv = plant_cols.shape[1]
     ns = ctrl._n_signals
-    S = np.empty((ctrl._state_size, nv))
-    S[:] = ctrl._s[:, None]
+    # the controller's memory, one column per vehicle; one vehicle runs on the controller's own (a view)
+    S = ctrl._s.reshape(-1, 1) if not batch else np.repeat(ctrl._s[:, None], nv, axis=1)
     W = np.zeros((7, nv))
-    W[0:2] = X0
+    W[0], W[1] = X0
     REC = np.empty((5 if noise_arr is not None else 3, K, nv))
     SIG, SIGREC = np.empty((ns, nv)), np.empty((K, ns, nv))
-    status = np.full(nv, -1)
+    status = np.empty(nv, dtype=np.int64)
+    status.fill(-1)
     noise = _NO_NOISE if noise_arr is None else noise_arr
     run = ENTRIES[type(ctrl)._law]
     # the constants as a tuple: values the compiler holds in registers, so that a law's options (anti-windup
@@ -886,12 +900,10 @@ def _run_compiled(ctrl, plant_cols, X0, r_all, N, noise_arr, sigma, substeps, Ts
     if run not in _READY:       # (run.signatures would cost 60 us per call)
         _first_compile(run, args, ctrl)
         _READY.add(run)
-    j, fail = _in_slices(run, args, N, nv * substeps, progress, _what(ctrl, nv, N))
+    j, fail = _in_slices(run, args, N, nv * substeps, progress, lambda: _what(ctrl, nv, N))
     # the controller keeps its memory at the end of the run (as after calling update() in a loop)
     if batch:
         ctrl._S = np.ascontiguousarray(S.T)
-    else:
-        ctrl._s[:] = S[:, 0]
     if fail >= 0:
         return None, (fail, np.flatnonzero(status >= 0))
     last = SIGREC[K - 1]
