@@ -21,7 +21,12 @@ Common scenario: believed model ``uv.VehicleParams()``, truth
 Methods
 -------
 All times come from ``time.perf_counter``; ``gc.collect()`` runs before each
-timed call (the collector stays enabled during it, as in real use).  Every
+timed call (the collector stays enabled during it, as in real use); walking the
+heap, it also empties the CPU caches, so a sub-millisecond call is timed cold, as
+a notebook cell runs it (figure 1 also shows the back-to-back time, as in a
+parameter sweep).  Figure 2 also reports the system (kernel) time of each batch:
+on this virtual machine the first touch of memory the host has taken back costs
+about 1.6 ms per MB, so a batch's fresh records can cost more than its loop.  Every
 timed function is called once untimed first (warm-up: lazy imports, LQR/CARE
 designs, caches); for python-control the tight-tolerance run of figure 1 is
 that warm-up.
@@ -150,6 +155,7 @@ import os
 import platform
 import pstats
 import re
+import resource
 import statistics
 import subprocess
 import sys
@@ -258,6 +264,12 @@ def fig_single(table, state):
         t_ic, _ = timed(lambda: rl.run(sys_ic, T_EVAL, 1.0), repeat=1, warmup=0)
         t_uv += timed(lambda: uv.simulate(ctrl, TRUTH, 1.0, T_FINAL), repeat=7, warmup=0)[0]
         best_uv = min(t_uv)
+        # back to back, without the gc.collect() that empties the CPU caches before each timed call (a sweep)
+        t_warm = []
+        for _ in range(20):
+            t0 = time.perf_counter()
+            uv.simulate(ctrl, TRUTH, 1.0, T_FINAL)
+            t_warm.append(time.perf_counter() - t0)
         best_ct = min(min(t_rk45), min(t_lsoda))
         single[C] = best_uv
         r_same, r_cont = min(t_dt) / best_uv, best_ct / best_uv
@@ -266,6 +278,7 @@ def fig_single(table, state):
                   f"uuvlib {ms(best_uv)}; same loop dt=Ts {ms(min(t_dt))}; "
                   f"continuous RK45 {ms(min(t_rk45))}, LSODA {ms(min(t_lsoda))}",
                   f"{r_same:.1f}x / {r_cont:.1f}x",
+                  f"back to back {ms(min(t_warm))} ({min(t_dt) / min(t_warm):.0f}x); "
                   f"max|dp| same {dp_same:.0e} m, continuous {dp * 1e3:.2f} mm; "
                   f"interconnect RK45 {ms(min(t_ic))} ({min(t_ic) / best_uv:.0f}x)",
                   r_same >= 100)
@@ -286,15 +299,21 @@ def fig_batch(table, state):
     one = uv.VehicleParams(**{f: np.array([float(getattr(TRUTH, f))])
                               for f in ("m", "mu1", "mu2", "alpha", "T_max", "v_c")})
     passes, singles, ones = [], {C: [] for C in ctrls}, {C: [] for C in ctrls}
+    sys_time, nbytes = {C: [] for C in ctrls}, {}
     for _ in range(3):
         per = {}
         for C, c in ctrls.items():
             singles[C] += timed(lambda: uv.simulate(c, TRUTH, 1.0, T_FINAL), repeat=3, warmup=0)[0]
             ones[C] += timed(lambda: uv.simulate(c, one, 1.0, T_FINAL), repeat=1, warmup=0)[0]
             gc.collect()
+            s0 = resource.getrusage(resource.RUSAGE_SELF).ru_stime
             t0 = time.perf_counter()
-            uv.simulate(c, batch, 1.0, T_FINAL)
+            res = uv.simulate(c, batch, 1.0, T_FINAL)
             per[C] = time.perf_counter() - t0
+            # the kernel's time in this call: first touch of the fresh pages the records are written to
+            sys_time[C].append(resource.getrusage(resource.RUSAGE_SELF).ru_stime - s0)
+            nbytes[C] = _record_bytes(res)
+            del res
         passes.append(per)
     same_loop = state.get("same_loop") or _same_loop_times()
     for C in uv.CONTROLLERS:
@@ -303,10 +322,13 @@ def fig_batch(table, state):
         t1 = min(ones[C])
         # 1000 runs of python-control's same sampled loop, estimated from one run of it
         ratio = 1000 * same_loop[C] / tb
+        best = min(range(3), key=lambda i: passes[i][C])
         table.add(2, f"{C.__name__} batch of 1000", "1000 ct same loop/batch >= 3000x",
                   f"batch {ms(tb)}; 1000 x ct same loop {1000 * same_loop[C]:.1f} s", f"{ratio:.0f}x",
                   f"single {ms(ts)}: batch/single {tb / ts:.0f}x, {1000 * ts / tb:.1f}x faster than 1000 single "
-                  f"runs; batch of one {ms(t1)}", ratio >= 3000)
+                  f"runs; batch of one {ms(t1)}; records {nbytes[C] / 2 ** 20:.0f} MB, system time "
+                  f"{ms(sys_time[C][best])} of the best pass (median {ms(statistics.median(sys_time[C]))})",
+                  ratio >= 3000)
         log(f"  fig 2 {C.__name__}: {ms(tb)}")
     wall = min(sum(p.values()) for p in passes)
     table.add(2, "all six x 1000 x 20 s (one pass)", "aim < 0.1 s", f"wall {ms(wall)}", "", "best of 3 passes",
@@ -328,10 +350,25 @@ def fig_batch(table, state):
               f"record_every=100 (the loop without most of the recording) {ms(tt)} = {tt / tp:.2f}x probe; "
               f"probe records p only, uuvlib p, v, T and 2 signals; max|dp| {dp:.0e} m", tu / tp <= 2.0)
     tb = {C: min(p[C] for p in passes) for C in uv.CONTROLLERS}
+    # the same two batches recording every 100th sample: the loops' arithmetic without the 224 / 80 MB of records
+    mrac = ctrls[uv.MRAC]
+    t_m100, t_p100 = [], []
+    for _ in range(5):
+        t_m100 += timed(lambda: uv.simulate(mrac, batch, 1.0, T_FINAL, record_every=100), repeat=1, warmup=0)[0]
+        t_p100 += timed(lambda: uv.simulate(pid, batch, 1.0, T_FINAL, record_every=100), repeat=1, warmup=0)[0]
     table.add(2, "MRAC batch / PID batch", "<= 2x", f"MRAC {ms(tb[uv.MRAC])}; PID {ms(tb[uv.PID])}",
               f"{tb[uv.MRAC] / tb[uv.PID]:.2f}x",
-              "single runs: MRAC/PID " + f"{min(singles[uv.MRAC]) / min(singles[uv.PID]):.2f}x",
+              f"records MRAC {nbytes[uv.MRAC] / 2 ** 20:.0f} MB, PID {nbytes[uv.PID] / 2 ** 20:.0f} MB; "
+              f"record_every=100: MRAC {ms(min(t_m100))}, PID {ms(min(t_p100))} = "
+              f"{min(t_m100) / min(t_p100):.2f}x; single runs: MRAC/PID "
+              f"{min(singles[uv.MRAC]) / min(singles[uv.PID]):.2f}x",
               tb[uv.MRAC] / tb[uv.PID] <= 2.0)
+
+
+def _record_bytes(res):
+    """Bytes of the arrays a run returned (states, thrust, measured states when noisy, signals)."""
+    arrays = [res.p, res.v, res.thrust] + ([res.p_meas, res.v_meas] if res.p_meas is not res.p else [])
+    return sum(a.nbytes for a in arrays) + sum(np.asarray(a).nbytes for a in res.signals.values())
 
 
 def _same_loop_times():
