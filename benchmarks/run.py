@@ -352,15 +352,18 @@ def fig_batch(table, state):
     tb = {C: min(p[C] for p in passes) for C in uv.CONTROLLERS}
     # the same two batches recording every 100th sample: the loops' arithmetic without the 224 / 80 MB of records
     mrac = ctrls[uv.MRAC]
-    t_m100, t_p100 = [], []
+    t_m100, t_p100, t_mbare, t_pbare = [], [], [], []
     for _ in range(5):
         t_m100 += timed(lambda: uv.simulate(mrac, batch, 1.0, T_FINAL, record_every=100), repeat=1, warmup=0)[0]
         t_p100 += timed(lambda: uv.simulate(pid, batch, 1.0, T_FINAL, record_every=100), repeat=1, warmup=0)[0]
+        t_mbare += timed(lambda: uv.simulate(mrac, batch, 1.0, T_FINAL, signals=False), repeat=1, warmup=0)[0]
+        t_pbare += timed(lambda: uv.simulate(pid, batch, 1.0, T_FINAL, signals=False), repeat=1, warmup=0)[0]
     table.add(2, "MRAC batch / PID batch", "<= 2x", f"MRAC {ms(tb[uv.MRAC])}; PID {ms(tb[uv.PID])}",
               f"{tb[uv.MRAC] / tb[uv.PID]:.2f}x",
               f"records MRAC {nbytes[uv.MRAC] / 2 ** 20:.0f} MB, PID {nbytes[uv.PID] / 2 ** 20:.0f} MB; "
               f"record_every=100: MRAC {ms(min(t_m100))}, PID {ms(min(t_p100))} = "
-              f"{min(t_m100) / min(t_p100):.2f}x; single runs: MRAC/PID "
+              f"{min(t_m100) / min(t_p100):.2f}x; signals=False: MRAC {ms(min(t_mbare))}, PID {ms(min(t_pbare))} = "
+              f"{min(t_mbare) / min(t_pbare):.2f}x; single runs: MRAC/PID "
               f"{min(singles[uv.MRAC]) / min(singles[uv.PID]):.2f}x",
               tb[uv.MRAC] / tb[uv.PID] <= 2.0)
 

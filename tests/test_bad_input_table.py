@@ -212,6 +212,8 @@ def rows():
         for bad, tag in ((0, "zero"), (-1, "neg"), (1.5, "float"), ("2", "str"), (True, "bool"), (NAN, "nan")):
             add(f"simulate-{g}-{tag}", sim(**{g: bad}), g, ">=")
     add("simulate-record_every-None", sim(record_every=None), "record_every", ">=")    # substeps=None: automatic
+    for bad, tag in ((None, "None"), (1, "int"), ("no", "str")):
+        add(f"simulate-signals-{tag}", sim(signals=bad), "signals", "True")
     add("simulate-controller-wrong", lambda: uv.simulate("PID", NOM), "controller", "PID")
     add("simulate-plant-wrong", lambda: uv.simulate(uv.PID(NOM), {"m": 10.0}), "plant", "VehicleParams")
     add("simulate-batch-x0-length", lambda: uv.simulate(uv.PID(NOM), NOM.corners(), x0=(np.zeros(3), 0.0),

@@ -389,3 +389,50 @@ def test_a_python_controller_runs_on_a_batch_plant_and_equals_its_single_runs():
     for i in (0, 7, 15):
         single = uv.simulate(Vectorized(nom, 0.01), corners[i], 1.0, t_final=5.0)
         np.testing.assert_allclose(batch.p[i], single.p, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("C", uv.CONTROLLERS, ids=lambda C: C.__name__)
+@pytest.mark.parametrize("n", [None, 9])
+def test_signals_false_records_no_signals_and_changes_nothing_else(C, n):
+    """signals=False exists to save the memory of the signal records (a Monte Carlo batch): the run, the
+    controller's memory and its last signals are those of the full run, and no signal array is kept."""
+    nom = uv.VehicleParams()
+    plant = nom.perturbed(0.2, seed=4) if n is None else uv.VehicleParams.sample(n, 0.2, seed=4, v_c=0.3)
+    full_ctrl, bare_ctrl = C(nom), C(nom)
+    full = uv.simulate(full_ctrl, plant, 1.0, t_final=3.0, noise=(0.01, 0.01), seed=2)
+    bare = uv.simulate(bare_ctrl, plant, 1.0, t_final=3.0, noise=(0.01, 0.01), seed=2, signals=False)
+    for name in ("t", "p", "v", "thrust", "p_meas", "v_meas", "thrust_effort", "saturated_time"):
+        np.testing.assert_array_equal(getattr(bare, name), getattr(full, name))
+    assert full.signals and bare.signals == {}
+    assert set(bare_ctrl.signals) == set(full_ctrl.signals)
+    for name, value in full_ctrl.signals.items():
+        np.testing.assert_array_equal(np.asarray(bare_ctrl.signals[name]), np.asarray(value))
+    # the controller's memory after the run is the same too
+    np.testing.assert_array_equal(bare_ctrl._s if n is None else bare_ctrl._S, full_ctrl._s if n is None else full_ctrl._S)
+
+
+def test_signals_false_with_a_python_controller_keeps_the_run_and_drops_the_signals():
+    class Vectorized(uv.Controller):
+        def update(self, x, r):
+            p, v = x
+            T = np.clip(-40.0 * (p - r) - 40.0 * v, -self.model.T_max, self.model.T_max)
+            self.signals = {"T_law": T}
+            return T
+
+    nom = uv.VehicleParams()
+    corners = nom.replace(v_c=0.3).corners()
+    full = uv.simulate(Vectorized(nom, 0.01), corners, 1.0, t_final=2.0)
+    bare = uv.simulate(Vectorized(nom, 0.01), corners, 1.0, t_final=2.0, signals=False)
+    np.testing.assert_array_equal(bare.p, full.p)
+    assert "T_law" in full.signals and bare.signals == {}
+
+
+def test_signals_false_counts_no_signal_memory_in_the_memory_check(monkeypatch):
+    """The memory check is what refuses a too-large run: without signals MRAC's batch needs about a fifth."""
+    from uuvlib import simulation as sim
+    monkeypatch.setattr(sim, "_available_memory", lambda: 1.25 * 8 * 16 * 2 ** 24)    # 16 channels fit, 4 do
+    big = uv.VehicleParams.sample(2 ** 10, 0.2, seed=0)
+    with pytest.raises(MemoryError, match="record_every"):
+        uv.simulate(uv.MRAC(uv.VehicleParams()), big, 1.0, t_final=2 ** 14 * 0.01 * 2)
+    assert sim._check_memory(uv.MRAC(uv.VehicleParams()), True, 2 ** 10, 2 ** 15 + 1, 2 ** 15, False, False, 1,
+                             signals=False) is None

@@ -188,7 +188,8 @@ def _advance(law, g, S, SIG, SIGREC, REC, W, plant, r, noise, sigma, status, k0,
     empty array: no noise), scaled by ``sigma = (sigma_p, sigma_v)``.  Every ``record_every``-th
     sample and the last one (``N``) go to row ``j`` (then ``j += 1``) of the time-major records
     ``REC = (p, v, T[, p_meas, v_meas])``, each (K, n), and of ``SIGREC`` (K, signals, n); the law
-    writes the signals of the other samples to ``SIG`` (signals, n).  Returns ``(j, k)``: ``k`` the
+    writes the signals of the other samples to ``SIG`` (signals, n), and of every sample when
+    ``SIGREC`` has no rows (``simulate(signals=False)``).  Returns ``(j, k)``: ``k`` the
     first sample after which some vehicle's state is non-finite (or ``|v| > 1e6`` m/s;
     ``status[i] = k`` for those), else -1.
     """
@@ -199,10 +200,11 @@ def _advance(law, g, S, SIG, SIGREC, REC, W, plant, r, noise, sigma, status, k0,
     pm, vm = (W[5], W[6]) if noisy else (p, v)
     h = Ts / substeps
     constant_r = r.shape[0] == 1
+    keep_signals = SIGREC.shape[0] > 0
     for k in range(k0, k1):
         rk = r[0] if constant_r else r[k]
         record = k % record_every == 0 or k == N
-        sig = SIGREC[j] if record else SIG
+        sig = SIGREC[j] if record and keep_signals else SIG
         # int |T| dt and the time at the limit are summed over the samples 0 .. N-1 (T held over a sample)
         live = 1.0 if k < N else 0.0
         if noisy:
@@ -460,7 +462,8 @@ def _first_compile(run, args, ctrl):
 _rk4_py = on_arrays(rk4_step)      # plain Python: runs on floats and on the (n,) arrays of a batch
 
 
-def _run_python(controller, plant_cols, x0, r, N, noise, sigma, substeps, Ts, record_every, batch, progress):
+def _run_python(controller, plant_cols, x0, r, N, noise, sigma, substeps, Ts, record_every, batch, progress,
+                keep_signals=True):
     """The loop of :func:`_advance` in Python, calling ``controller.update`` (vectorized over a batch)."""
     h = Ts / substeps
     b, c1, c2, v_c, T_max = plant_cols
@@ -488,7 +491,8 @@ def _run_python(controller, plant_cols, x0, r, N, noise, sigma, substeps, Ts, re
                 if k % record_every == 0 or k == N:
                     for key, val in (("p", p), ("v", v), ("T", T), ("pm", pm), ("vm", vm)):
                         rows[key].append(val)
-                    sigs.append(dict(getattr(controller, "signals", {}) or {}))
+                    if keep_signals:
+                        sigs.append(dict(getattr(controller, "signals", {}) or {}))
                 if k == N:
                     break
                 effort = effort + np.abs(T) * Ts
@@ -671,7 +675,7 @@ _FIELDS = ("p", "v", "thrust")
 # ---------------------------------------------------------------------------
 def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_final: float = 20.0,
              Ts: float | None = None, x0=(0.0, 0.0), substeps: int | None = None, record_every: int = 1,
-             noise=None, seed=None, progress: bool | None = None) -> SimResult:
+             noise=None, seed=None, progress: bool | None = None, signals: bool = True) -> SimResult:
     """Closed-loop simulation of ``controller`` on the true vehicle ``plant``.
 
     Parameters
@@ -723,6 +727,12 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
         None (default): shown for a run expected to take more than 2 s, unless the
         environment variable ``UUVLIB_PROGRESS=0`` (tests, book builds); a run expected
         to take more than 30 s also says how long first.
+    signals : bool
+        Record the controller's internal signals (``result.signals``) at every kept
+        sample (default).  False records none (``result.signals == {}``; the
+        controller's ``signals`` still hold the last sample's): a Monte Carlo batch
+        that needs only ``p``, ``v`` and the thrust, in a third to a fifth of the
+        memory (MRAC records 11 signal numbers per sample, the others 1-3).
 
     Returns
     -------
@@ -764,6 +774,11 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
         raise ValueError(f"t_final must be >= Ts = {Ts} s; got {t_final}")
     substeps = _count("substeps", substeps, MAX_SUBSTEPS, default=0)
     record_every = _count("record_every", record_every, MAX_SAMPLES)
+    if signals is not True and signals is not False:
+        if not isinstance(signals, np.bool_):
+            raise TypeError(f"signals must be True (record the controller's signals) or False; got "
+                            f"{type(signals).__name__} {signals!r:.40}")
+        signals = bool(signals)
     if progress is not None:     # None: automatic (the environment is read only if the run turns out long)
         progress = _progress_wanted(progress)
     n = plant.n
@@ -799,7 +814,7 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
     noisy = sigma is not None and (sigma[0] > 0.0 or sigma[1] > 0.0)
     # samples kept: every record_every-th and the last one; checked against memory before anything is allocated
     K = N // record_every + 1 + (1 if N % record_every else 0)
-    _check_memory(controller, builtin, nv, K, N, noisy, callable(reference), record_every)
+    _check_memory(controller, builtin, nv, K, N, noisy, callable(reference), record_every, signals)
     r_all = _reference_samples(reference, N, Ts)
     plant_cols, max_speed, substeps_of = _plant_columns(plant)
     if not substeps:
@@ -811,10 +826,10 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
     controller.reset()
     if builtin:
         res, failure = _run_compiled(controller, plant_cols, X0, r_all, N, noise_arr, sig_arr, substeps, Ts,
-                                     record_every, K, batch, progress)
+                                     record_every, K, batch, progress, signals)
     else:
         res, failure = _run_python(controller, plant_cols, X0, r_all, N, noise_arr, sig_arr, substeps, Ts,
-                                   record_every, batch, progress)
+                                   record_every, batch, progress, signals)
     if failure is not None:
         k, bad = failure
         which = f" (vehicle {int(bad[0])} of the batch{'' if bad.size == 1 else f', and {bad.size - 1} more'})" if batch else ""
@@ -858,11 +873,12 @@ def _available_memory():
     return 8 * 2 ** 30
 
 
-def _check_memory(controller, builtin, nv, K, N, noisy, callable_reference, record_every):
+def _check_memory(controller, builtin, nv, K, N, noisy, callable_reference, record_every, signals=True):
     """Refuse, before allocating, a run whose recorded arrays would not fit in memory."""
     if nv * (N + 1) < 2 ** 20 and not callable_reference:     # under 256 MiB whatever the channels
         return
-    signals = controller._n_signals if builtin else max(4, len(getattr(controller, "signals", {}) or ()))
+    signals = 0 if not signals else (controller._n_signals if builtin else
+                                     max(4, len(getattr(controller, "signals", {}) or ())))
     channels = 3 + (2 if noisy else 0) + signals
     need = 8 * (nv * K * channels + (2 * nv * (N + 1) if noisy else 0) + (N + 1 if callable_reference else 0))
     if need < 2 ** 28:          # 256 MiB fit anywhere this runs; /proc/meminfo is read for larger runs only
@@ -879,7 +895,7 @@ _READY: set = set()         # the compiled loops this process has compiled or lo
 
 
 def _run_compiled(ctrl, plant_cols, X0, r_all, N, noise_arr, sigma, substeps, Ts, record_every, K, batch,
-                  progress):
+                  progress, keep_signals=True):
     nv = plant_cols.shape[1]
     ns = ctrl._n_signals
     # the controller's memory, one column per vehicle; one vehicle runs on the controller's own (a view)
@@ -887,7 +903,8 @@ def _run_compiled(ctrl, plant_cols, X0, r_all, N, noise_arr, sigma, substeps, Ts
     W = np.zeros((7, nv))
     W[0], W[1] = X0
     REC = np.empty((5 if noise_arr is not None else 3, K, nv))
-    SIG, SIGREC = np.empty((ns, nv)), np.empty((K, ns, nv))
+    # no rows: the loop writes every sample's signals to SIG only
+    SIG, SIGREC = np.empty((ns, nv)), np.empty((K if keep_signals else 0, ns, nv))
     status = np.empty(nv, dtype=np.int64)
     status.fill(-1)
     noise = _NO_NOISE if noise_arr is None else noise_arr
@@ -906,10 +923,10 @@ def _run_compiled(ctrl, plant_cols, X0, r_all, N, noise_arr, sigma, substeps, Ts
         ctrl._S = np.ascontiguousarray(S.T)
     if fail >= 0:
         return None, (fail, np.flatnonzero(status >= 0))
-    last = SIGREC[K - 1]
+    last = SIGREC[K - 1] if keep_signals else SIG
     ctrl.signals = ctrl._unpack(last if batch else last[:, 0])
     signals, i = {}, 0
-    for name, comps in ctrl._layout:
+    for name, comps in (ctrl._layout if keep_signals else ()):
         if comps:   # (K, comps, n) -> (n, K, comps)
             a = SIGREC[:, i:i + comps, :].transpose(2, 0, 1)
         else:       # (K, n) -> (n, K)
