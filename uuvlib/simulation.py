@@ -731,8 +731,9 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
         Record the controller's internal signals (``result.signals``) at every kept
         sample (default).  False records none (``result.signals == {}``; the
         controller's ``signals`` still hold the last sample's): a Monte Carlo batch
-        that needs only ``p``, ``v`` and the thrust, in a third to a fifth of the
-        memory (MRAC records 11 signal numbers per sample, the others 1-3).
+        that needs only ``p``, ``v`` and the thrust: 3 numbers per vehicle and sample
+        instead of 14 for MRAC (a batch of 1000 x 20 s: 46 instead of 214 MB), of
+        4-6 for the other laws.
 
     Returns
     -------
