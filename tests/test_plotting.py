@@ -160,3 +160,28 @@ def test_kernel_work_waits_for_the_rest_only_in_the_worst_case_column():
     assert "uuv-stale" not in ex.readout.value and ex.readout.value != full
     ex.sliders["kp"].value = 80.0                      # from code: complete at once
     assert "uuv-stale" not in ex.readout.value
+
+
+def test_while_dragging_the_limits_only_grow_and_rescale_only_a_few_times():
+    """A drag rescales (a full redraw of axes and ticks, 40-55 ms) only when the data leave the limits; data
+    growing steadily, with an undershoot that comes and goes (LQR's thrust as q_I sweeps two decades), must
+    neither shrink the side that did not grow nor rescale every other move; at rest the limits fit again."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    ax.set_ylim(-0.6, 1.9)
+    rescales, (lo0, hi0) = 0, ax.get_ylim()
+    for k in range(40):
+        a = 1.1 ** k                                   # x45 over the drag
+        data = np.array([-0.5 * a * (k % 2), a])
+        rescales += uv.plotting.StepFigure._sticky_ylim(ax, [data], shrink=False)
+        lo, hi = ax.get_ylim()
+        assert lo <= lo0 and hi >= hi0, f"move {k}: the limits shrank while dragging"
+        assert lo <= data.min() and data.max() <= hi, f"move {k}: data outside the limits"
+        lo0, hi0 = lo, hi
+    assert rescales <= 8, f"{rescales} rescales in 40 moves"
+    # at rest: fitted to the data again (they fill more than 30 % of the limits)
+    assert uv.plotting.StepFigure._sticky_ylim(ax, [np.array([0.0, 1.0])], shrink=True)
+    lo, hi = ax.get_ylim()
+    assert hi - lo < 1.0 / 0.3
+    plt.close(fig)

@@ -423,13 +423,28 @@ class StepFigure:
             span = max(abs(hi), 1.0) * 0.1
             lo, hi = lo - span / 2, hi + span / 2
         cur_lo, cur_hi = ax.get_ylim()
+        if shrink:
+            ax._uuv_grew_in_drag = False        # fitted at rest (or set from code): a new drag starts tight
         if cur_lo <= lo and hi <= cur_hi and (span >= 0.3 * (cur_hi - cur_lo) or not shrink):
             return False
         # headroom on the side that grew: a drag that grows the data a little does not rescale (a full
-        # redraw of axes and ticks) on every step
-        grow_lo = lo < cur_lo and span >= 0.3 * (cur_hi - cur_lo)
-        grow_hi = hi > cur_hi and span >= 0.3 * (cur_hi - cur_lo)
-        ax.set_ylim(lo - (0.2 if grow_lo else 0.06) * span, hi + (0.2 if grow_hi else 0.06) * span)
+        # redraw of axes and ticks) on every step.  When the data outgrow the limits a second time while
+        # dragging (shrink=False) before the limits were fitted at rest, that side gets as much again as
+        # the old limits spanned: data growing steadily (a gain swept over decades on a log slider)
+        # rescale a few times per drag rather than every other move (LQR and MRAC: 9-16 of 40 moves
+        # with 20 % only, 6-10 so), and a click on the track, after a rest, still gets the tight 20 %
+        old = cur_hi - cur_lo
+        grow_lo = lo < cur_lo and span >= 0.3 * old
+        grow_hi = hi > cur_hi and span >= 0.3 * old
+        again = not shrink and getattr(ax, "_uuv_grew_in_drag", False)
+        room = (lambda grew: 0.06 * span if not grew else (max(0.2 * span, old) if again else 0.2 * span))
+        new_lo, new_hi = lo - room(grow_lo), hi + room(grow_hi)
+        ax._uuv_grew_in_drag = not shrink
+        if not shrink:
+            # while dragging the limits only grow, on both sides: refitting the side that did not grow would
+            # take back room the next move needs (LQR's thrust alternated between [-0.5, 4.6] and [-5.7, 3.1])
+            new_lo, new_hi = min(new_lo, cur_lo), max(new_hi, cur_hi)
+        ax.set_ylim(new_lo, new_hi)
         return True
 
     # -- drawing

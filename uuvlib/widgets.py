@@ -73,9 +73,14 @@ def _mrac_kwargs(values):
             "e0": values["e0"]}
 
 
-_LQR_SLIDERS = (Slider("q_I", "Q₁₁ [1/(m·s)²]", -2.0, 3.0, 0.1, np.log10(2.0), log=True),
-                Slider("q_v", "Q₃₃ [s²/m²]", -1.0, 4.0, 0.1, np.log10(200.0), log=True),
-                Slider("R", "R [1/N²]", -4.0, 0.0, 0.1, np.log10(0.02), log=True))
+#: Step of the logarithmic sliders, in decades: x1.047 per step, 200-250 values over their 4-5 decades.
+#: At 0.1 decade (x1.26) a drag across half the track met 30 values: the curve jumped, and the frame
+#: rate while dragging could not exceed the rate of new values (7-8 frames/s in JupyterLab).
+LOG_STEP = 0.02
+
+_LQR_SLIDERS = (Slider("q_I", "Q₁₁ [1/(m·s)²]", -2.0, 3.0, LOG_STEP, np.log10(2.0), log=True),
+                Slider("q_v", "Q₃₃ [s²/m²]", -1.0, 4.0, LOG_STEP, np.log10(200.0), log=True),
+                Slider("R", "R [1/N²]", -4.0, 0.0, LOG_STEP, np.log10(0.02), log=True))
 
 #: Gain sliders of each chapter, and how slider values become constructor keywords.
 SPECS = {
@@ -92,8 +97,8 @@ SPECS = {
                    Slider("eps", "ε [m/s]", 0.005, 0.5, 0.005, 0.05)), _identity),
     LQR: (_LQR_SLIDERS, _lqr_kwargs),
     MRAC: (_LQR_SLIDERS + (
-        Slider("nu", "ν [–]", -4.0, 0.0, 0.1, -3.0, log=True),
-        Slider("gamma_scale", "Γ scale [× default]", -4.0, 1.0, 0.1, 0.0, log=True),
+        Slider("nu", "ν [–]", -4.0, 0.0, LOG_STEP, -3.0, log=True),
+        Slider("gamma_scale", "Γ scale [× default]", -4.0, 1.0, LOG_STEP, 0.0, log=True),
         Slider("theta_max_u", "Θ̄_u [–]", 0.05, 2.0, 0.05, 0.6),
         Slider("theta_max_1", "Θ̄₁ [N·s²/m²]", 1.0, 100.0, 1.0, 60.0),
         Slider("theta_max_2", "Θ̄₂ [N·s⁴/m⁴]", 1.0, 100.0, 1.0, 40.0),
