@@ -185,3 +185,46 @@ def test_while_dragging_the_limits_only_grow_and_rescale_only_a_few_times():
     lo, hi = ax.get_ylim()
     assert hi - lo < 1.0 / 0.3
     plt.close(fig)
+
+
+@pytest.mark.parametrize("C", uv.CONTROLLERS, ids=lambda c: c.__name__)
+def test_dragging_renders_only_the_panels_that_rescale_and_every_frame_equals_a_full_draw(C):
+    """Moves as the browser sends them (interactive: the limits only grow) and from code, and rests: each
+    frame equals canvas.draw() pixel for pixel, and some rescales re-rendered only their panels."""
+    ex = _explorer(C, t_final=10.0)
+    canvas = ex.figure.fig.canvas
+    spec = ex.gain_specs[0]
+    s = ex.sliders[spec.name]
+    lo, hi = (10 ** s.min, 10 ** s.max) if spec.log else (s.min, s.max)
+    rng = np.random.default_rng(1)
+    for k in range(16):
+        v = float(np.clip(s.value * rng.choice([0.7, 0.9, 1.1, 1.5, 3.0]), lo, hi))
+        if k % 3:
+            s.set_state({"value": v})       # from the browser
+        else:
+            s.value = v
+        if k % 5 == 4:
+            ex.settle()
+        shown = np.asarray(canvas.buffer_rgba()).copy()
+        canvas.draw()
+        assert np.count_nonzero(np.any(shown != np.asarray(canvas.buffer_rgba()), axis=-1)) == 0, k
+    assert ex.figure.n_partial >= 1
+
+
+def test_a_panel_whose_limits_change_is_rendered_alone(monkeypatch):
+    from matplotlib.axes import Axes
+
+    ex = _explorer(uv.PID, t_final=10.0, band=False)
+    f = ex.figure
+    drawn = []
+    orig = Axes.draw
+    monkeypatch.setattr(Axes, "draw", lambda self, renderer: (drawn.append(self), orig(self, renderer))[1])
+    ax = f.axes["p"]
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo, 3 * hi)
+    n = f.n_partial
+    f.redraw(axes={"p"})
+    assert f.n_partial == n + 1 and drawn == [ax]
+    shown = np.asarray(f.fig.canvas.buffer_rgba()).copy()
+    f.fig.canvas.draw()
+    np.testing.assert_array_equal(shown, np.asarray(f.fig.canvas.buffer_rgba()))

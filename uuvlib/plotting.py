@@ -249,6 +249,7 @@ class StepFigure:
         self._background = None
         self._bg_key = None
         self._scale = {}
+        self.n_partial = 0       # of those, renders of only the axes whose limits changed
         self.n_backgrounds = 0   # full renders of the axes, ticks and labels (the rest paints the data only)
         if own:
             # we draw this figure ourselves (redraw): no pyplot auto-draw on every set_data, which under
@@ -302,7 +303,8 @@ class StepFigure:
             raise ValueError("band must be a batch SimResult (arrays of shape (n, k))")
         t = result.t
         ctrl = result.controller
-        rescaled = False
+        rescaled = False        # every axes: re-render the whole background
+        changed = set()         # these axes' limits or scale changed: re-render them only
         for name in self.panels:
             ax = self.axes[name]
             series = _series(result, name)
@@ -359,7 +361,7 @@ class StepFigure:
                     ax.yaxis.set_major_formatter(_eps_formatter())
                     ax.yaxis.set_minor_locator(NullLocator())
                     ax._uuv_linthresh = eps
-                    rescaled = True
+                    changed.add(name)
                 scale.append(np.array([-eps, eps]))
             elif name == "theta_hat" and hasattr(ctrl, "ideal_theta"):
                 star = np.asarray(ctrl.ideal_theta(result.plant), dtype=float)
@@ -380,27 +382,26 @@ class StepFigure:
                           handlelength=1.1, handletextpad=0.3, columnspacing=0.6)
                 self.titles[name].set_text("" if name != "p" else TITLES[name])
             self._scale[name] = scale
-            rescaled |= self._sticky_ylim(ax, scale, shrink=tighten)
+            if self._sticky_ylim(ax, scale, shrink=tighten):
+                changed.add(name)
         ax0 = self.axes[self.panels[0]]
         if tuple(ax0.get_xlim()) != (t[0], t[-1]):
             ax0.set_xlim(t[0], t[-1])
             rescaled = True
         self.result, self.band = result, band
         if draw:
-            self.redraw(full=rescaled)
+            self.redraw(full=rescaled, axes=changed)
         return self
 
     def tighten(self, draw=True):
         """Fit y-limits that the data fill less than 30 % of (after updates with ``tighten=False``).
 
         Returns True if any limits changed (and then redraws)."""
-        changed = False
-        for name in self.panels:
-            if name in self._scale:
-                changed |= self._sticky_ylim(self.axes[name], self._scale[name], shrink=True)
+        changed = {name for name in self.panels
+                   if name in self._scale and self._sticky_ylim(self.axes[name], self._scale[name], shrink=True)}
         if changed and draw:
-            self.redraw(full=True)
-        return changed
+            self.redraw(axes=changed)
+        return bool(changed)
 
     @staticmethod
     def _sticky_ylim(ax, arrays, shrink=True):
@@ -463,13 +464,16 @@ class StepFigure:
             out += sorted((c for c in a.get_children() if c in arts), key=lambda c: c.get_zorder())
         return out
 
-    def redraw(self, full=False):
+    def redraw(self, full=False, axes=()):
         """Show the current state: one frame, always a complete image of the figure.
 
         On an Agg-based canvas (Agg, ipympl) the axes, ticks and labels are rendered once into a
         background (again when the limits, a title or the canvas size change), and each update
         paints the data artists on a copy of it, in the order a full draw uses: the buffer is
-        pixel for pixel what ``canvas.draw()`` gives.  Under ipympl the frame is then sent as a
+        pixel for pixel what ``canvas.draw()`` gives.  When only some axes changed their limits
+        (``axes``: their names), only those are rendered again into the background, over their own
+        area, when that area overlaps nothing else (a full render of the four panels is 40-80 ms,
+        mostly tick labels; one panel about a quarter of that).  Under ipympl the frame is then sent as a
         *full* image (never a difference against a frame the browser may have dropped).  Nothing
         is marked animated, so ``fig.savefig`` to PDF/SVG/EPS draws everything.  Other canvases
         get ``draw_idle``.
@@ -483,17 +487,10 @@ class StepFigure:
             return
         key = (canvas.get_width_height(physical=True), self._titles_key())
         data = self._data_artists()
-        if full or self._background is None or key != self._bg_key:
-            for a in data:
-                a.set_animated(True)
-            try:
-                FigureCanvasAgg.draw(canvas)      # render only (an ipympl draw() would also send a frame)
-            finally:
-                for a in data:
-                    a.set_animated(False)
-            self._background = canvas.copy_from_bbox(self.fig.bbox)
+        if full or self._background is None or key != self._bg_key or \
+                (axes and not self._render_axes(canvas, [self.axes[n] for n in axes], data)):
+            self._render_background(canvas, data)
             self._bg_key = key
-            self.n_backgrounds += 1
         else:
             canvas.restore_region(self._background)
         for a in data:
@@ -503,6 +500,85 @@ class StepFigure:
 
     def _titles_key(self):
         return tuple(self.titles[n].get_text() for n in self.panels)
+
+    def _render_background(self, canvas, data):
+        """Render everything but the data: the background; also the figure's own patch alone (``_blank``)."""
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        others = [c for c in self.fig.get_children() if c is not self.fig.patch and c.get_visible()]
+        for a in data:
+            a.set_animated(True)
+        try:
+            for c in others:
+                c.set_visible(False)
+            try:
+                FigureCanvasAgg.draw(canvas)      # render only (an ipympl draw() would also send a frame)
+                self._blank = np.asarray(canvas.get_renderer().buffer_rgba()).copy()
+            finally:
+                for c in others:
+                    c.set_visible(True)
+            FigureCanvasAgg.draw(canvas)
+        finally:
+            for a in data:
+                a.set_animated(False)
+        renderer = canvas.get_renderer()
+        self._extents = {ax: ax.get_tightbbox(renderer) for ax in self.fig.axes}
+        self._background = canvas.copy_from_bbox(self.fig.bbox)
+        self.n_backgrounds += 1
+
+    def _render_axes(self, canvas, axes, data):
+        """Render only ``axes`` again into the background (and any axes whose area, old or new, comes
+        within 2 px of theirs); False (nothing done) if that takes in every axes or touches anything
+        else in the figure: a full render must then paint."""
+        from matplotlib.axes import Axes
+        from matplotlib.transforms import Bbox
+
+        renderer = canvas.get_renderer()
+        h, w = self._blank.shape[:2]
+        # the areas now: new for the axes whose limits changed, as last rendered for the others
+        now = dict(self._extents)
+        now.update({ax: ax.get_tightbbox(renderer) for ax in axes})
+        todo, new, regions = list(axes), {}, {}
+        while todo:
+            ax = todo.pop()
+            if ax in regions:
+                continue
+            if ax not in self._extents:
+                return False
+            new[ax] = now[ax]
+            b = Bbox.union([self._extents[ax], new[ax]])
+            # whole pixels, 2 px wider on every side (antialiasing bleeds about one pixel past an extent)
+            x0, x1 = max(0, int(np.floor(b.x0)) - 2), min(w, int(np.ceil(b.x1)) + 2)
+            y0, y1 = max(0, int(np.floor(b.y0)) - 2), min(h, int(np.ceil(b.y1)) + 2)
+            regions[ax] = (x0, x1, y0, y1)
+            region = Bbox([[x0, y0], [x1, y1]])
+            todo += [other for other, ext in self._extents.items()
+                     if other not in regions and (region.overlaps(ext) or region.overlaps(now[other]))]
+            for c in self.fig.get_children():
+                if not isinstance(c, Axes) and c is not self.fig.patch and c.get_visible() and \
+                        region.overlaps(c.get_window_extent(renderer)):
+                    return False
+        if len(regions) >= len(self.fig.axes):
+            return False
+        canvas.restore_region(self._background)
+        buf = np.asarray(renderer.buffer_rgba())
+        for a in data:
+            a.set_animated(True)
+        try:
+            # clear every area to what the figure patch alone paints (rows count from the top), then draw
+            # the axes: where two areas overlap, both axes paint it again
+            for x0, x1, y0, y1 in regions.values():
+                buf[h - y1:h - y0, x0:x1] = self._blank[h - y1:h - y0, x0:x1]
+            for ax in regions:
+                self.fig.draw_artist(ax)
+        finally:
+            for a in data:
+                a.set_animated(False)
+        self._extents.update(new)
+        self._background = canvas.copy_from_bbox(self.fig.bbox)
+        self.n_backgrounds += 1
+        self.n_partial += 1
+        return True
 
 
 #: "push" (default): paint the data on the saved background and push the complete frame;
