@@ -228,3 +228,25 @@ def test_a_panel_whose_limits_change_is_rendered_alone(monkeypatch):
     shown = np.asarray(f.fig.canvas.buffer_rgba()).copy()
     f.fig.canvas.draw()
     np.testing.assert_array_equal(shown, np.asarray(f.fig.canvas.buffer_rgba()))
+
+
+def test_while_dragging_the_readout_follows_at_its_own_pace_and_is_current_at_rest():
+    """A drag updates the readout on its first move, then at most every READOUT_DRAG_S (each update makes the
+    browser lay the page out again); at rest it shows the last run."""
+    import time
+
+    ex = _explorer(uv.PID, band=True, t_final=10.0)
+    changes = []
+    ex.readout.observe(lambda ch: changes.append(ch["new"]), names="value")
+    t0 = time.perf_counter()
+    for k in range(12):
+        ex.sliders["kp"].set_state({"value": 41.0 + k})         # as from the browser
+        if ex._pending:             # an asyncio loop is current (Playwright's): do what call_later would
+            ex._flush()
+    elapsed = time.perf_counter() - t0
+    assert 1 <= len(changes) <= 1 + elapsed / uv.widgets.READOUT_DRAG_S + 1, (len(changes), elapsed)
+    assert changes[0] != changes[-1] or len(changes) == 1
+    ex.settle()
+    assert ex.readout.value == ex.readout_html(band_now=True) and "uuv-stale" not in ex.readout.value
+    ex.sliders["kp"].value = 60.0                               # from code: at once
+    assert ex.readout.value == ex.readout_html(band_now=True)

@@ -28,6 +28,7 @@ sensor noise (and MRAC's projection bounds) fold into an accordion.
 from __future__ import annotations
 
 import asyncio
+import math
 import copy
 import html
 import time
@@ -142,6 +143,9 @@ DEFAULT_PANELS = {
 
 #: How long a slider value from the browser waits for the next one before it is simulated (s).
 COALESCE_S = 0.003
+
+#: While a slider is dragged, the readout is updated at most this often (s); at rest always.
+READOUT_DRAG_S = 0.25
 
 #: After the sliders rest this long (s), the y-limits are fitted to the data again.
 TIGHTEN_S = 0.25
@@ -400,6 +404,7 @@ class StepExplorer:
         self.error = None
         self.band_error = None
         self.n_updates = 0
+        self._readout_at = -math.inf     # when a drag last updated the readout (perf_counter s); -inf: at rest
         self.n_changes = 0
         self._pending = False
         self.timings = []
@@ -566,7 +571,12 @@ class StepExplorer:
         t3 = time.perf_counter()
         if interactive:
             self._schedule_tighten()
-        self.readout.value = self.readout_html(band_now=not interactive)
+        # while dragging, the numbers on the first move and then at most every READOUT_DRAG_S (the browser
+        # lays the page out again for each; a dozen a second cannot be read anyway); at rest they are
+        # brought up to date (_tighten)
+        if not interactive or t3 - self._readout_at >= READOUT_DRAG_S:
+            self.readout.value = self.readout_html(band_now=not interactive)
+            self._readout_at = t3 if interactive else -math.inf
         t4 = time.perf_counter()
         self.timings.append({"run": 1e3 * (t1 - t0), "band": 1e3 * (t2 - t1), "plot": 1e3 * (t3 - t2),
                              "readout": 1e3 * (t4 - t3), "total": 1e3 * (t4 - t0)})
@@ -682,6 +692,7 @@ class StepExplorer:
         with _one_blas_thread():
             self.figure.tighten()
             self.readout.value = self.readout_html(band_now=True)
+            self._readout_at = -math.inf
         self.rest_timings.append(1e3 * (time.perf_counter() - t0))
 
     def _ipython_display_(self):
