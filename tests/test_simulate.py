@@ -372,16 +372,17 @@ def test_absurd_plants_get_a_message_not_an_overflow(kwargs, match):
         uv.simulate(uv.PID(nom), nom.replace(**kwargs), 1.0, t_final=1.0, x0=x0)
 
 
+class Vectorized(uv.Controller):
+    """A PD law written with numpy operations: it takes floats or (n,) arrays."""
+
+    def update(self, x, r):
+        p, v = x
+        T = np.clip(-40.0 * (p - r) - 40.0 * v, -self.model.T_max, self.model.T_max)
+        self.signals = {"T_law": T}
+        return T
+
+
 def test_a_python_controller_runs_on_a_batch_plant_and_equals_its_single_runs():
-    class Vectorized(uv.Controller):
-        """A PD law written with numpy operations: it takes floats or (n,) arrays."""
-
-        def update(self, x, r):
-            p, v = x
-            T = np.clip(-40.0 * (p - r) - 40.0 * v, -self.model.T_max, self.model.T_max)
-            self.signals = {"T_law": T}
-            return T
-
     nom = uv.VehicleParams()
     corners = nom.replace(v_c=0.3).corners()
     batch = uv.simulate(Vectorized(nom, 0.01), corners, 1.0, t_final=5.0)
@@ -412,13 +413,6 @@ def test_signals_false_records_no_signals_and_changes_nothing_else(C, n):
 
 
 def test_signals_false_with_a_python_controller_keeps_the_run_and_drops_the_signals():
-    class Vectorized(uv.Controller):
-        def update(self, x, r):
-            p, v = x
-            T = np.clip(-40.0 * (p - r) - 40.0 * v, -self.model.T_max, self.model.T_max)
-            self.signals = {"T_law": T}
-            return T
-
     nom = uv.VehicleParams()
     corners = nom.replace(v_c=0.3).corners()
     full = uv.simulate(Vectorized(nom, 0.01), corners, 1.0, t_final=2.0)
