@@ -25,8 +25,13 @@ timed call (the collector stays enabled during it, as in real use); walking the
 heap, it also empties the CPU caches, so a sub-millisecond call is timed cold, as
 a notebook cell runs it (figure 1 also shows the back-to-back time, as in a
 parameter sweep).  Figure 2 also reports the system (kernel) time of each batch:
-on this virtual machine the first touch of memory the host has taken back costs
-about 1.6 ms per MB, so a batch's fresh records can cost more than its loop.  Every
+the first write to fresh memory is a page fault per page, and on a virtual machine
+a costly one, so a batch's fresh records can cost more than its loop.  The last row
+of figure 2 measures that floor on the machine at hand: 4 KB pages against the
+2 MB pages numpy asks for on large arrays (madvise), which the kernel grants only
+while it has unfragmented memory (on this 2-core VM: 0.47 against 0.06 ms/MB on a
+fresh boot; after hours of use a batch's system time came to 1.5-1.6 ms per MB of
+records).  Every
 timed function is called once untimed first (warm-up: lazy imports, LQR/CARE
 designs, caches); for python-control the tight-tolerance run of figure 1 is
 that warm-up.
@@ -74,7 +79,9 @@ that warm-up.
    recording ``p`` only) on the same batch, best of 5 interleaved with uuvlib's PID
    batch (and with ``record_every=100``, which leaves the loop's arithmetic);
    target (issue 22): uuvlib within 2x of the probe, and MRAC's batch within 2x of
-   PID's.
+   PID's.  Last, reported without a target: the machine's cost of first touching
+   fresh memory (200 MB filled after 3 s idle, then 5 times back to back; numpy's
+   huge-page advice off and on).
 3. **Slider round trip, kernel side.**  Matplotlib backend Agg.  For each
    ``uv.widgets.StepExplorer(C)`` (defaults: t_final = 30 s, the chapter's
    panels) the first gain slider is set to 20 distinct values near its default
@@ -300,6 +307,7 @@ def fig_batch(table, state):
                               for f in ("m", "mu1", "mu2", "alpha", "T_max", "v_c")})
     passes, singles, ones = [], {C: [] for C in ctrls}, {C: [] for C in ctrls}
     sys_time, nbytes = {C: [] for C in ctrls}, {}
+    b2b, b2b_sys = {C: [] for C in ctrls}, {C: [] for C in ctrls}
     for _ in range(3):
         per = {}
         for C, c in ctrls.items():
@@ -314,6 +322,13 @@ def fig_batch(table, state):
             sys_time[C].append(resource.getrusage(resource.RUSAGE_SELF).ru_stime - s0)
             nbytes[C] = _record_bytes(res)
             del res
+            # back to back: the records land on the memory the last call just freed (a sweep in a loop)
+            s0 = resource.getrusage(resource.RUSAGE_SELF).ru_stime
+            t0 = time.perf_counter()
+            res = uv.simulate(c, batch, 1.0, T_FINAL)
+            b2b[C].append(time.perf_counter() - t0)
+            b2b_sys[C].append(resource.getrusage(resource.RUSAGE_SELF).ru_stime - s0)
+            del res
         passes.append(per)
     same_loop = state.get("same_loop") or _same_loop_times()
     for C in uv.CONTROLLERS:
@@ -327,8 +342,9 @@ def fig_batch(table, state):
                   f"batch {ms(tb)}; 1000 x ct same loop {1000 * same_loop[C]:.1f} s", f"{ratio:.0f}x",
                   f"single {ms(ts)}: batch/single {tb / ts:.0f}x, {1000 * ts / tb:.1f}x faster than 1000 single "
                   f"runs; batch of one {ms(t1)}; records {nbytes[C] / 2 ** 20:.0f} MB, system time "
-                  f"{ms(sys_time[C][best])} of the best pass (median {ms(statistics.median(sys_time[C]))})",
-                  ratio >= 3000)
+                  f"{ms(sys_time[C][best])} of the best pass (median {ms(statistics.median(sys_time[C]))}); "
+                  f"back to back {ms(min(b2b[C]))} = {1000 * same_loop[C] / min(b2b[C]):.0f}x, system time "
+                  f"{ms(min(b2b_sys[C]))}", ratio >= 3000)
         log(f"  fig 2 {C.__name__}: {ms(tb)}")
     wall = min(sum(p.values()) for p in passes)
     table.add(2, "all six x 1000 x 20 s (one pass)", "aim < 0.1 s", f"wall {ms(wall)}", "", "best of 3 passes",
@@ -363,9 +379,57 @@ def fig_batch(table, state):
               f"records MRAC {nbytes[uv.MRAC] / 2 ** 20:.0f} MB, PID {nbytes[uv.PID] / 2 ** 20:.0f} MB; "
               f"record_every=100: MRAC {ms(min(t_m100))}, PID {ms(min(t_p100))} = "
               f"{min(t_m100) / min(t_p100):.2f}x; signals=False: MRAC {ms(min(t_mbare))}, PID {ms(min(t_pbare))} = "
-              f"{min(t_mbare) / min(t_pbare):.2f}x; single runs: MRAC/PID "
+              f"{min(t_mbare) / min(t_pbare):.2f}x; back to back: MRAC {ms(min(b2b[uv.MRAC]))}, PID "
+              f"{ms(min(b2b[uv.PID]))} = {min(b2b[uv.MRAC]) / min(b2b[uv.PID]):.2f}x; single runs: MRAC/PID "
               f"{min(singles[uv.MRAC]) / min(singles[uv.PID]):.2f}x",
               tb[uv.MRAC] / tb[uv.PID] <= 2.0)
+    # the floor under a batch's records: the first write to fresh memory, with and without huge pages
+    touch = _first_touch_ms_per_mb()
+    if touch:
+        (small, huge), mode = (touch[0][False], touch[0][True]), touch[1]
+        table.add(2, "first touch of fresh memory (machine)", "(report)",
+                  f"4 KB pages {small[0]:.2f} / {small[1]:.2f} ms/MB; huge pages {huge[0]:.2f} / {huge[1]:.2f} ms/MB",
+                  "", f"after 3 s idle / back to back (200 MB filled); transparent huge pages: {mode} (numpy asks for "
+                  f"them on arrays of 4 MB and more); at {huge[0]:.2f} ms/MB MRAC's "
+                  f"{nbytes[uv.MRAC] / 2 ** 20:.0f} MB of records cost {ms(huge[0] / 1e3 * nbytes[uv.MRAC] / 2 ** 20)} "
+                  f"before its loop does any work", "INFO")
+
+
+def _first_touch_ms_per_mb(mb=200, repeat=5, pause=3.0):
+    """ms per MB of filling a fresh ``np.empty`` of ``mb`` MB, at 4 KB pages and at huge pages (numpy's
+    huge-page advice off and on: ``numpy._core.multiarray._set_madvise_hugepage``, private, so None when this
+    numpy lacks it): ``{advise: (after a pause, back to back)}`` (the first fill after ``pause`` s idle; the
+    median of ``repeat`` fills back to back), and the kernel's transparent-huge-page mode.  On a VM whose
+    balloon reports free pages (virtio-balloon free page reporting), memory freed a couple of seconds ago has
+    gone back to the host and costs a host fault per page on the next touch; memory freed just now has not."""
+    try:
+        from numpy._core import multiarray as ma
+    except ImportError:                                  # numpy < 2
+        from numpy.core import multiarray as ma
+    if not hasattr(ma, "_set_madvise_hugepage"):
+        return None
+    try:
+        mode = Path("/sys/kernel/mm/transparent_hugepage/enabled").read_text().split("[")[1].split("]")[0]
+    except (OSError, IndexError):
+        mode = "unknown"
+
+    def fill():
+        t0 = time.perf_counter()
+        a = np.empty(mb * 2 ** 20 // 8)
+        a.fill(1.0)
+        return (time.perf_counter() - t0) * 1e3 / mb
+
+    was = ma._get_madvise_hugepage()
+    out = {}
+    try:
+        for advise in (False, True):
+            ma._set_madvise_hugepage(advise)
+            time.sleep(pause)
+            after_pause = fill()
+            out[advise] = (after_pause, statistics.median(fill() for _ in range(repeat)))
+    finally:
+        ma._set_madvise_hugepage(was)
+    return out, mode
 
 
 def _record_bytes(res):
