@@ -6,7 +6,9 @@ No kernel and no browser: the widgets are created without a front end (ipywidget
 figures on ipympl's canvas marked as connected (``syncing_data_url = False``), so every update does
 the work it does in JupyterLab up to the socket: simulate, the band, the figure, the PNG frame, the
 readout.  A "move" sets the first gain slider to the next value of a sweep over its range (as a drag
-does) and is timed with ``time.perf_counter`` around the assignment.
+does) and is timed with ``time.perf_counter`` around the assignment.  Then six clicks as the browser
+test makes them (at 60 % and 30 % of the track, alternately, resting in between): ms per click and how
+many partial re-renders each click caused (panels whose limits grew; "full": the whole background).
 
 Baseline (the issue's transport baseline, kernel side): one 520x380 ipympl figure with one
 2,000-point line; a move is ``set_ydata`` + ``draw_idle`` + the draw the front end then asks for
@@ -94,6 +96,25 @@ def explorer(C, moves, **kw):
     return out, parts, n_art, ex
 
 
+def clicks(ex, n=6):
+    """Clicks on the first gain slider's track as the browser test makes them (alternately at 60 % and 30 % of
+    the track, the sliders resting in between): ms per click and the panels rendered again per click (limits
+    that grew), each followed by the rest (``settle``: limits fitted again, the full readout)."""
+    s = ex.sliders[ex.gain_specs[0].name]
+    F = ex.figure
+    out, panels = [], []
+    for i in range(n):
+        v = s.min + (s.max - s.min) * (0.3 if i % 2 else 0.6)
+        before = F.n_partial, F.n_backgrounds
+        t0 = time.perf_counter()
+        s.set_state({"value": float(v)})
+        out.append(1e3 * (time.perf_counter() - t0))
+        panels.append("full" if F.n_backgrounds - before[1] > F.n_partial - before[0] else
+                      F.n_partial - before[0])
+        ex.settle()
+    return out, panels
+
+
 def _q(xs, q):
     return float(np.quantile(xs, q))
 
@@ -112,14 +133,16 @@ def main(argv=None):
     baseline(5)
     rows = []
     print(f"{'explorer':24s} {'kernel ms/move':>16s} {'baseline ms':>13s} {'ratio':>12s}  "
-          f"{'run/band/plot/readout/rest ms, backgrounds':>30s} artists  load")
+          f"{'run/band/plot/readout/rest ms, backgrounds':>30s} artists  load  click ms (median; re-renders per click)")
     for C in classes:
         b = baseline(a.moves)
-        k, parts, n_art, _ = explorer(C, a.moves)
+        k, parts, n_art, ex = explorer(C, a.moves)
+        ck, cpanels = clicks(ex)
         load = os.getloadavg()[0]
         r = {"explorer": C.__name__, "median_ms": statistics.median(k), "p90_ms": _q(k, 0.9),
              "baseline_median_ms": statistics.median(b), "baseline_p90_ms": _q(b, 0.9),
-             "parts_median_ms": parts, "artists": n_art, "load1": load}
+             "parts_median_ms": parts, "artists": n_art, "load1": load,
+             "click_ms": ck, "click_median_ms": statistics.median(ck), "click_rerendered": cpanels}
         r["ratio_median"] = r["median_ms"] / r["baseline_median_ms"]
         r["ratio_p90"] = r["p90_ms"] / r["baseline_p90_ms"]
         rows.append(r)
@@ -127,7 +150,7 @@ def main(argv=None):
         pp += f" bg={parts.get('backgrounds')}"
         print(f"{C.__name__:24s} {r['median_ms']:7.1f} / {r['p90_ms']:6.1f} {r['baseline_median_ms']:6.1f} / "
               f"{r['baseline_p90_ms']:5.1f} {r['ratio_median']:5.2f} / {r['ratio_p90']:4.2f}  {pp:>18s} "
-              f"{n_art:7d}  {load:.2f}")
+              f"{n_art:7d}  {load:.2f}  {r['click_median_ms']:5.1f} ({','.join(map(str, cpanels))})")
         sys.stdout.flush()
     if a.json:
         os.makedirs(os.path.dirname(a.json) or ".", exist_ok=True)
