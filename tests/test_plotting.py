@@ -230,6 +230,31 @@ def test_a_panel_whose_limits_change_is_rendered_alone(monkeypatch):
     np.testing.assert_array_equal(shown, np.asarray(f.fig.canvas.buffer_rgba()))
 
 
+def test_clicks_back_and_forth_restore_the_backgrounds_already_rendered_and_paint_a_full_draw():
+    """LQR's two q_I values 10 and 10**-0.5 need different limits in some panel at each rest and each click;
+    after the first round trip every click and rest finds its background kept (nothing rendered again), and
+    every frame is still what canvas.draw() paints."""
+    ex = _explorer(uv.LQR, band=True, t_final=10.0)
+    f, canvas = ex.figure, ex.figure.fig.canvas
+    s = ex.sliders["q_I"]
+    rendered = []
+    for k, v in enumerate([10.0, 10 ** -0.5] * 4):   # 60 % and 30 % of the track, as the browser test clicks
+        s.set_state({"value": v})                # a click, from the browser
+        ex.settle()                              # the rest: limits fitted to the data again
+        rendered.append(f.n_backgrounds)
+        shown = np.asarray(canvas.buffer_rgba()).copy()
+        canvas.draw()
+        assert np.count_nonzero(np.any(shown != np.asarray(canvas.buffer_rgba()), axis=-1)) == 0, k
+    assert rendered[1] > rendered[0], "the two values should need different limits (else this tests nothing)"
+    assert rendered[-1] == rendered[3] and f.n_restored >= 4
+    # a state not seen before is rendered, not restored
+    n = f.n_backgrounds
+    s.set_state({"value": 300.0})
+    ex.settle()
+    assert f.n_backgrounds > n
+    assert len(f._bg_cache) <= uv.plotting.BACKGROUNDS_KEPT
+
+
 def test_while_dragging_the_readout_follows_at_its_own_pace_and_is_current_at_rest():
     """A drag updates the readout on its first move, then at most every READOUT_DRAG_S (each update makes the
     browser lay the page out again); at rest it shows the last run."""

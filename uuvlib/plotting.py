@@ -248,6 +248,9 @@ class StepFigure:
         self.n_blits = 0      # kept for old callers: there are no partial frames any more
         self._background = None
         self._bg_key = None
+        self._bg_cache = {}      # state -> (background, extents): the last BACKGROUNDS_KEPT rendered
+        self._bg_state_now = None
+        self.n_restored = 0      # backgrounds taken from that cache instead of rendered
         self._scale = {}
         self.n_partial = 0       # of those, renders of only the axes whose limits changed
         self.n_backgrounds = 0   # full renders of the axes, ticks and labels (the rest paints the data only)
@@ -473,7 +476,9 @@ class StepFigure:
         pixel for pixel what ``canvas.draw()`` gives.  When only some axes changed their limits
         (``axes``: their names), only those are rendered again into the background, over their own
         area, when that area overlaps nothing else (a full render of the four panels is 40-80 ms,
-        mostly tick labels; one panel about a quarter of that).  Under ipympl the frame is then sent as a
+        mostly tick labels; one panel about a quarter of that).  The last :data:`BACKGROUNDS_KEPT`
+        backgrounds are kept by the state they show (limits, scales, titles, canvas size): going back to
+        one restores it instead of rendering it.  Under ipympl the frame is then sent as a
         *full* image (never a difference against a frame the browser may have dropped).  Nothing
         is marked animated, so ``fig.savefig`` to PDF/SVG/EPS draws everything.  Other canvases
         get ``draw_idle``.
@@ -487,12 +492,29 @@ class StepFigure:
             return
         key = (canvas.get_width_height(physical=True), self._titles_key())
         data = self._data_artists()
-        if full or self._background is None or key != self._bg_key or \
+        state = self._bg_state(key)
+        # another state than the current background's, rendered before (a click back to a value shown a
+        # moment ago): the same state paints the same pixels, so its background is restored, not rendered
+        kept = self._bg_cache.pop(state, None) if not full and state != self._bg_state_now else None
+        rendered = self.n_backgrounds
+        if kept is not None:
+            self._background, extents = kept
+            self._extents = dict(extents)
+            self._bg_key = key
+            self.n_restored += 1
+            canvas.restore_region(self._background)
+        elif full or self._background is None or key != self._bg_key or \
                 (axes and not self._render_axes(canvas, [self.axes[n] for n in axes], data)):
             self._render_background(canvas, data)
             self._bg_key = key
         else:
             canvas.restore_region(self._background)
+        if kept is not None or self.n_backgrounds != rendered:
+            self._bg_state_now = state
+            self._bg_cache.pop(state, None)
+            self._bg_cache[state] = (self._background, dict(self._extents))     # the newest last
+            while len(self._bg_cache) > BACKGROUNDS_KEPT:
+                del self._bg_cache[next(iter(self._bg_cache))]
         for a in data:
             self.fig.draw_artist(a)
         self.fig.stale = False
@@ -500,6 +522,12 @@ class StepFigure:
 
     def _titles_key(self):
         return tuple(self.titles[n].get_text() for n in self.panels)
+
+    def _bg_state(self, key):
+        """What the background's pixels depend on: canvas size and titles (``key``), and per axes its
+        limits, scale (and the symlog threshold), legend and number of children."""
+        return key, tuple((a.get_xlim(), a.get_ylim(), a.get_yscale(), getattr(a, "_uuv_linthresh", None),
+                           a.get_legend() is not None, len(a.get_children())) for a in self.fig.axes)
 
     def _render_background(self, canvas, data):
         """Render everything but the data: the background; also the figure's own patch alone (``_blank``)."""
@@ -580,6 +608,12 @@ class StepFigure:
         self.n_partial += 1
         return True
 
+
+#: Backgrounds a StepFigure keeps, by the state they show (each a copy of the canvas: 0.8 MB for the explorer's
+#: 520x380 figure, 3.2 MB at device scale factor 2).  Clicks back and forth between two slider values return to
+#: limits rendered a moment ago: LQR's q_I, clicked at 60 % and 30 % of its track, rendered a panel again on every
+#: other click and MRAC's on every other rest; with the backgrounds kept, only the first round trip renders.
+BACKGROUNDS_KEPT = 4
 
 #: "push" (default): paint the data on the saved background and push the complete frame;
 #: "idle": ``draw_idle`` (the browser asks for a full draw; still full frames, see ``_force_full_frames``).
