@@ -8,7 +8,8 @@ the work it does in JupyterLab up to the socket: simulate, the band, the figure,
 readout.  A "move" sets the first gain slider to the next value of a sweep over its range (as a drag
 does) and is timed with ``time.perf_counter`` around the assignment.  Then six clicks as the browser
 test makes them (at 60 % and 30 % of the track, alternately, resting in between): ms per click and how
-many partial re-renders each click caused (panels whose limits grew; "full": the whole background).
+many partial re-renders each click caused (panels whose limits grew; "full": the whole background;
+"kept": a background rendered before for the same limits, restored).
 
 Baseline (the issue's transport baseline, kernel side): one 520x380 ipympl figure with one
 2,000-point line; a move is ``set_ydata`` + ``draw_idle`` + the draw the front end then asks for
@@ -105,12 +106,14 @@ def clicks(ex, n=6):
     out, panels = [], []
     for i in range(n):
         v = s.min + (s.max - s.min) * (0.3 if i % 2 else 0.6)
-        before = F.n_partial, F.n_backgrounds
+        if ex.gain_specs[0].log:            # a FloatLogSlider's min and max are exponents, its value is not
+            v = 10.0 ** v
+        before = F.n_partial, F.n_backgrounds, F.n_restored
         t0 = time.perf_counter()
         s.set_state({"value": float(v)})
         out.append(1e3 * (time.perf_counter() - t0))
         panels.append("full" if F.n_backgrounds - before[1] > F.n_partial - before[0] else
-                      F.n_partial - before[0])
+                      "kept" if F.n_restored > before[2] else F.n_partial - before[0])
         ex.settle()
     return out, panels
 
