@@ -240,6 +240,8 @@ def test_clicks_back_and_forth_restore_the_backgrounds_already_rendered_and_pain
     rendered = []
     for k, v in enumerate([10.0, 10 ** -0.5] * 4):   # 60 % and 30 % of the track, as the browser test clicks
         s.set_state({"value": v})                # a click, from the browser
+        if ex._pending:         # an asyncio loop is current (Playwright's): do what call_later would
+            ex._flush()
         ex.settle()                              # the rest: limits fitted to the data again
         rendered.append(f.n_backgrounds)
         shown = np.asarray(canvas.buffer_rgba()).copy()
@@ -250,6 +252,8 @@ def test_clicks_back_and_forth_restore_the_backgrounds_already_rendered_and_pain
     # a state not seen before is rendered, not restored
     n = f.n_backgrounds
     s.set_state({"value": 300.0})
+    if ex._pending:
+        ex._flush()
     ex.settle()
     assert f.n_backgrounds > n
     assert len(f._bg_cache) <= uv.plotting.BACKGROUNDS_KEPT
