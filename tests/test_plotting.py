@@ -17,6 +17,14 @@ def _explorer(C=uv.PID, **kw):
     return ex
 
 
+def _from_browser(ex, slider, value):
+    """A value as the browser sends it; when an asyncio loop is current (Playwright's, after the browser
+    tests), the explorer defers it to call_later: do now what call_later would."""
+    slider.set_state({"value": value})
+    if ex._pending:
+        ex._flush()
+
+
 @pytest.mark.parametrize("C", [uv.PID, uv.MRAC], ids=lambda c: c.__name__)
 @pytest.mark.parametrize("band", [False, True], ids=["no band", "band"])
 def test_every_update_paints_exactly_what_a_full_draw_paints(C, band):
@@ -150,11 +158,7 @@ def test_kernel_work_waits_for_the_rest_only_in_the_worst_case_column():
     """While dragging (interactive) the band's column keeps its last values, greyed; at rest it is current."""
     ex = _explorer(uv.PID, band=True, t_final=10.0)
     full = ex.readout.value
-    ex.sliders["kp"].set_state({"value": 80.0})        # as from the browser
-    if ex._pending:
-        # an asyncio loop is current in this thread (Playwright's, after the browser tests in the same
-        # run): the explorer handed the drag to loop.call_later, which would call this
-        ex._flush()
+    _from_browser(ex, ex.sliders["kp"], 80.0)
     assert "uuv-stale" in ex.readout.value and ex.figure.bands["p"]
     ex.settle()
     assert "uuv-stale" not in ex.readout.value and ex.readout.value != full
@@ -200,7 +204,7 @@ def test_dragging_renders_only_the_panels_that_rescale_and_every_frame_equals_a_
     for k in range(16):
         v = float(np.clip(s.value * rng.choice([0.7, 0.9, 1.1, 1.5, 3.0]), lo, hi))
         if k % 3:
-            s.set_state({"value": v})       # from the browser
+            _from_browser(ex, s, v)
         else:
             s.value = v
         if k % 5 == 4:
@@ -239,9 +243,7 @@ def test_clicks_back_and_forth_restore_the_backgrounds_already_rendered_and_pain
     s = ex.sliders["q_I"]
     rendered = []
     for k, v in enumerate([10.0, 10 ** -0.5] * 4):   # 60 % and 30 % of the track, as the browser test clicks
-        s.set_state({"value": v})                # a click, from the browser
-        if ex._pending:         # an asyncio loop is current (Playwright's): do what call_later would
-            ex._flush()
+        _from_browser(ex, s, v)                  # a click
         ex.settle()                              # the rest: limits fitted to the data again
         rendered.append(f.n_backgrounds)
         shown = np.asarray(canvas.buffer_rgba()).copy()
@@ -251,9 +253,7 @@ def test_clicks_back_and_forth_restore_the_backgrounds_already_rendered_and_pain
     assert rendered[-1] == rendered[3] and f.n_restored >= 4
     # a state not seen before is rendered, not restored
     n = f.n_backgrounds
-    s.set_state({"value": 300.0})
-    if ex._pending:
-        ex._flush()
+    _from_browser(ex, s, 300.0)
     ex.settle()
     assert f.n_backgrounds > n
     assert len(f._bg_cache) <= uv.plotting.BACKGROUNDS_KEPT
@@ -269,9 +269,7 @@ def test_while_dragging_the_readout_follows_at_its_own_pace_and_is_current_at_re
     ex.readout.observe(lambda ch: changes.append(ch["new"]), names="value")
     t0 = time.perf_counter()
     for k in range(12):
-        ex.sliders["kp"].set_state({"value": 41.0 + k})         # as from the browser
-        if ex._pending:             # an asyncio loop is current (Playwright's): do what call_later would
-            ex._flush()
+        _from_browser(ex, ex.sliders["kp"], 41.0 + k)
     elapsed = time.perf_counter() - t0
     assert 1 <= len(changes) <= 1 + elapsed / uv.widgets.READOUT_DRAG_S + 1, (len(changes), elapsed)
     assert changes[0] != changes[-1] or len(changes) == 1

@@ -247,9 +247,8 @@ class StepFigure:
         self.n_draws = 0
         self.n_blits = 0      # kept for old callers: there are no partial frames any more
         self._background = None
-        self._bg_key = None
         self._bg_cache = {}      # state -> (background, extents): the last BACKGROUNDS_KEPT rendered
-        self._bg_state_now = None
+        self._bg_state_now = None    # (key, limits...) of the background in use (see _bg_state)
         self.n_restored = 0      # backgrounds taken from that cache instead of rendered
         self._scale = {}
         self.n_partial = 0       # of those, renders of only the axes whose limits changed
@@ -498,21 +497,18 @@ class StepFigure:
         kept = self._bg_cache.pop(state, None) if not full and state != self._bg_state_now else None
         rendered = self.n_backgrounds
         if kept is not None:
-            self._background, extents = kept
-            self._extents = dict(extents)
-            self._bg_key = key
+            self._background, self._extents = kept
             self.n_restored += 1
             canvas.restore_region(self._background)
-        elif full or self._background is None or key != self._bg_key or \
+        elif full or self._background is None or key != self._bg_state_now[0] or \
                 (axes and not self._render_axes(canvas, [self.axes[n] for n in axes], data)):
             self._render_background(canvas, data)
-            self._bg_key = key
         else:
             canvas.restore_region(self._background)
         if kept is not None or self.n_backgrounds != rendered:
             self._bg_state_now = state
             self._bg_cache.pop(state, None)
-            self._bg_cache[state] = (self._background, dict(self._extents))     # the newest last
+            self._bg_cache[state] = (self._background, self._extents)     # the newest last
             while len(self._bg_cache) > BACKGROUNDS_KEPT:
                 del self._bg_cache[next(iter(self._bg_cache))]
         for a in data:
@@ -602,7 +598,7 @@ class StepFigure:
         finally:
             for a in data:
                 a.set_animated(False)
-        self._extents.update(new)
+        self._extents = {**self._extents, **new}      # a new dict: the one kept with the old background stays
         self._background = canvas.copy_from_bbox(self.fig.bbox)
         self.n_backgrounds += 1
         self.n_partial += 1
