@@ -306,6 +306,32 @@ def test_record_every_keeps_the_final_sample():
     assert res.p[-1] == full.p[-1] and res.r[-1] == full.r[-1]
 
 
+def test_shared_sample_times_and_constant_reference_are_read_only_and_right_for_every_decimation():
+    """t (and r of a constant reference) are shared by runs with the same samples: read-only, so one run's
+    caller cannot change another's; each decimation, length and reference still gets its own."""
+    nom = uv.VehicleParams()
+    a = uv.simulate(uv.PID(nom), nom, 1.0, t_final=2.0)
+    b = uv.simulate(uv.LQR(nom), nom, 1.0, t_final=2.0)
+    assert a.t is b.t and a.r is b.r
+    with pytest.raises(ValueError, match="read-only"):
+        a.t[0] = 5.0
+    with pytest.raises(ValueError, match="read-only"):
+        a.r += 1.0
+    np.testing.assert_array_equal(a.t, np.arange(201) * 0.01)
+    np.testing.assert_array_equal(a.r, np.ones(201))
+    c = uv.simulate(uv.PID(nom), nom, -3.0, t_final=2.0)
+    np.testing.assert_array_equal(c.r, np.full(201, -3.0))
+    assert a.r[0] == 1.0        # another reference did not change the shared record
+    for every, want in ((7, np.r_[np.arange(0, 201, 7), 200]), (50, np.arange(0, 201, 50))):
+        d = uv.simulate(uv.PID(nom), nom, 2.0, t_final=2.0, record_every=every)
+        np.testing.assert_allclose(d.t, want * 0.01, rtol=0, atol=1e-15)
+        assert d.r.shape == d.t.shape == d.p.shape and np.all(d.r == 2.0)
+    sq = uv.square_wave(1.0, 1.0)
+    e = uv.simulate(uv.PID(nom), nom, sq, t_final=2.0, record_every=7)
+    np.testing.assert_array_equal(e.r, [sq(k * 0.01) for k in np.r_[np.arange(0, 201, 7), 200]])
+    e.r[0] = 0.0        # a time-varying reference's record is the run's own
+
+
 def test_effort_and_saturated_time_are_counted_at_the_full_rate_whatever_the_decimation():
     nom = uv.VehicleParams()
     full = uv.simulate(uv.PID(nom), nom, 20.0, t_final=25.0)

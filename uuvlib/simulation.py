@@ -68,6 +68,9 @@ class SimResult:
     saturated_time : time (s) with ``|T| >= T_max`` of the plant, counted sample by sample over
         ``[0, t_final)`` at the full rate (each sample's thrust is held for ``Ts``)
     Ts : sample period (s)
+
+    ``t``, and ``r`` of a constant reference, are read-only arrays shared by the runs that
+    have the same samples (a slider's runs, a sweep); ``res.t.copy()`` gives one to change.
     """
 
     t: np.ndarray
@@ -406,6 +409,9 @@ def _in_slices(run, args, N, work_per_sample, progress, what):
     total = N + 1
     guess = _COST_GUESS_SINGLE * work_per_sample if work_per_sample == 1 else _COST_GUESS_PER_VEHICLE * work_per_sample
     count = max(1, int(_FIRST_SLICE / guess))
+    if count >= total:          # one slice (a run of about 30 ms or less): no bar could come of it
+        args[11], args[12], args[17] = 0, total, 0
+        return run(*args)
     bar = _Progress(total, what, progress)
     k = j = 0
     try:
@@ -773,8 +779,9 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
     t_final = t_final if type(t_final) is float and 0.0 < t_final < math.inf else V.positive("t_final", t_final, "s")
     if t_final < Ts * (1 - 1e-9):
         raise ValueError(f"t_final must be >= Ts = {Ts} s; got {t_final}")
-    substeps = _count("substeps", substeps, MAX_SUBSTEPS, default=0)
-    record_every = _count("record_every", record_every, MAX_SAMPLES)
+    substeps = 0 if substeps is None else _count("substeps", substeps, MAX_SUBSTEPS)
+    if type(record_every) is not int or record_every != 1:
+        record_every = _count("record_every", record_every, MAX_SAMPLES)
     if signals is not True and signals is not False:
         if not isinstance(signals, np.bool_):
             raise TypeError(f"signals must be True (record the controller's signals) or False; got "
@@ -802,8 +809,9 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
         v0_max = float(np.max(np.abs(v0)))
         if not batch:
             p0, v0 = float(p0), float(v0)
-    sigma = _noise_pair(noise)
-    seed = _check_seed(seed)
+    sigma = None if noise is None else _noise_pair(noise)
+    if seed is not None:
+        seed = _check_seed(seed)
 
     ratio = t_final / Ts
     if ratio > MAX_SAMPLES:
@@ -844,22 +852,45 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
     if not batch:
         effort, saturated = float(effort if np.ndim(effort) == 0 else effort[0]), \
             float(saturated if np.ndim(saturated) == 0 else saturated[0])
-    if record_every == 1:
-        t = np.arange(N + 1) * Ts
-        if r_all.shape[0] == 1:
-            r_rec = np.empty(N + 1)
-            r_rec.fill(r_all[0])
-        else:
-            r_rec = r_all
-    else:
-        keep = np.arange(0, N + 1, record_every)
-        if keep[-1] != N:
-            keep = np.append(keep, N)
-        t = keep * Ts
-        r_rec = np.full(keep.size, r_all[0]) if r_all.shape[0] == 1 else r_all[keep]
+    t, r_rec = _time_and_reference(N, Ts, record_every, r_all)
     return SimResult(t=t, p=P, v=Vv, thrust=Th, r=r_rec, signals=signals,
                      controller=controller, plant=plant, x0=(p0, v0), p_meas=PM, v_meas=VM, noise=sigma,
                      thrust_effort=effort, saturated_time=saturated, Ts=Ts)
+
+
+# the sample times and a constant reference's record, read-only and shared by the runs that have the same ones
+# (a slider's runs, a sweep): two fewer arrays to make per run
+_TIMES: dict = {}
+
+
+def _time_and_reference(N, Ts, record_every, r_all):
+    """``(t, r)`` of the kept samples: every ``record_every``-th of ``0..N`` and the last one."""
+    const = r_all.shape[0] == 1
+    key = (N, Ts, record_every, float(r_all[0]) if const else None)
+    got = _TIMES.get(key)
+    if got is not None:
+        return got if const else (got[0], _kept(r_all, N, record_every))
+    if record_every == 1:
+        t = np.arange(N + 1) * Ts
+    else:
+        t = _kept(np.arange(N + 1), N, record_every) * Ts
+    t.setflags(write=False)
+    r_rec = None
+    if const:
+        r_rec = np.full(t.size, r_all[0])
+        r_rec.setflags(write=False)
+    if len(_TIMES) >= 16:
+        _TIMES.pop(next(iter(_TIMES)))
+    _TIMES[key] = (t, r_rec)
+    return (t, r_rec) if const else (t, _kept(r_all, N, record_every))
+
+
+def _kept(a, N, record_every):
+    """The kept samples of ``a`` (N + 1 of them): every ``record_every``-th and the last one."""
+    if record_every == 1:
+        return a
+    keep = a[::record_every]
+    return keep if N % record_every == 0 else np.append(keep, a[N])
 
 
 def _available_memory():
