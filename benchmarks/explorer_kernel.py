@@ -1,6 +1,6 @@
 """Kernel time per slider move of each chapter's StepExplorer, beside a bare ipympl baseline (same process).
 
-    PYTHONPATH=. python benchmarks/explorer_kernel.py [--moves 40] [--json artifacts/explorer-kernel.json]
+    PYTHONPATH=. python benchmarks/explorer_kernel.py [--moves 40] [--dpr 2] [--json artifacts/explorer-kernel.json]
 
 No kernel and no browser: the widgets are created without a front end (ipywidgets' dummy comm), the
 figures on ipympl's canvas marked as connected (``syncing_data_url = False``), so every update does
@@ -35,11 +35,17 @@ matplotlib.use("module://ipympl.backend_nbagg")
 import numpy as np  # noqa: E402
 
 
+DPR = 1.0
+
+
 def _connect(fig):
-    """Behave as if a front end had said "initialized": frames are encoded and sent (to the dummy comm)."""
+    """Behave as if a front end had said "initialized": frames are encoded and sent (to the dummy comm), at
+    the device pixel ratio ``DPR`` (``--dpr``; the message a browser sends on a high-density screen)."""
     c = fig.canvas
     if hasattr(c, "syncing_data_url"):
         c.syncing_data_url = False
+    if DPR != 1.0:
+        c.handle_set_device_pixel_ratio({"device_pixel_ratio": DPR})
     return c
 
 
@@ -127,7 +133,10 @@ def main(argv=None):
     ap.add_argument("--moves", type=int, default=40)
     ap.add_argument("--json", default=None)
     ap.add_argument("--only", default=None, help="comma-separated class names (PID,MRAC,...)")
+    ap.add_argument("--dpr", type=float, default=1.0, help="device pixel ratio of the (simulated) screen: 1 or 2")
     a = ap.parse_args(argv)
+    global DPR
+    DPR = a.dpr
     import uuvlib as uv
 
     classes = [uv.PID, uv.Backstepping, uv.FeedbackLinearization, uv.SlidingMode, uv.LQR, uv.MRAC]
@@ -158,7 +167,7 @@ def main(argv=None):
     if a.json:
         os.makedirs(os.path.dirname(a.json) or ".", exist_ok=True)
         with open(a.json, "w") as f:
-            json.dump({"moves": a.moves, "rows": rows, "loadavg": os.getloadavg()}, f, indent=1)
+            json.dump({"moves": a.moves, "dpr": a.dpr, "rows": rows, "loadavg": os.getloadavg()}, f, indent=1)
     return rows
 
 
