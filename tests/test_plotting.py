@@ -259,6 +259,48 @@ def test_clicks_back_and_forth_restore_the_backgrounds_already_rendered_and_pain
     assert len(f._bg_cache) <= uv.plotting.BACKGROUNDS_KEPT
 
 
+def _track(ex, frac):
+    """The first gain slider's value at ``frac`` of its track (a log slider's track is in exponents)."""
+    spec, s = ex.gain_specs[0], ex.sliders[ex.gain_specs[0].name]
+    v = s.min + (s.max - s.min) * frac
+    return s, (10.0 ** v if spec.log else v)
+
+
+def _clicks(ex, fracs):
+    """Clicks at ``fracs`` of the first gain slider's track, each followed by a rest: backgrounds rendered per click
+    (the click and its rest), after checking that the data fit the limits and the frame equals canvas.draw()."""
+    f, canvas = ex.figure, ex.figure.fig.canvas
+    renders = []
+    for frac in fracs:
+        s, v = _track(ex, frac)
+        n = f.n_backgrounds
+        _from_browser(ex, s, v)
+        ex.settle()
+        renders.append(f.n_backgrounds - n)
+        for name in f.panels:
+            lo, hi = uv.plotting._data_range(f._scale[name])
+            y0, y1 = f.axes[name].get_ylim()
+            assert y0 <= lo and hi <= y1, (frac, name, (lo, hi), (y0, y1))
+        shown = np.asarray(canvas.buffer_rgba()).copy()
+        canvas.draw()
+        assert np.count_nonzero(np.any(shown != np.asarray(canvas.buffer_rgba()), axis=-1)) == 0, frac
+    return renders
+
+
+@pytest.mark.parametrize("C", [uv.LQR, uv.MRAC], ids=lambda c: c.__name__)
+def test_a_click_back_to_a_value_takes_kept_limits_that_hold_its_data_and_renders_nothing(C, monkeypatch):
+    """Clicks at 60 % and 30 % of the track with rests between, as the browser test makes them: the rest after
+    the 30 % click fits the limits to it, and the next 60 % click outgrows them.  A kept background whose
+    limits hold the data (and that the data fill at rest) is taken: from the third click on nothing is
+    rendered.  Without that choice the third click renders a panel again (so this scenario needs it)."""
+    fracs = [0.6, 0.3, 0.6, 0.3, 0.6]
+    renders = _clicks(_explorer(C, band=True), fracs)
+    assert renders[0] + renders[1] > 0 and renders[2:] == [0, 0, 0], renders
+    monkeypatch.setattr(uv.plotting.StepFigure, "_reuse_kept_limits", lambda self, before, shrink: False)
+    without = _clicks(_explorer(C, band=True), fracs)
+    assert without[2] > 0, without
+
+
 def test_while_dragging_the_readout_follows_at_its_own_pace_and_is_current_at_rest():
     """A drag updates the readout on its first move, then at most every READOUT_DRAG_S (each update makes the
     browser lay the page out again); at rest it shows the last run."""
@@ -277,3 +319,29 @@ def test_while_dragging_the_readout_follows_at_its_own_pace_and_is_current_at_re
     assert ex.readout.value == ex.readout_html(band_now=True) and "uuv-stale" not in ex.readout.value
     ex.sliders["kp"].value = 60.0                               # from code: at once
     assert ex.readout.value == ex.readout_html(band_now=True)
+
+
+def test_data_range_ignores_non_finite_values_and_widens_a_constant():
+    r = uv.plotting._data_range
+    assert r([np.array([1.0, np.nan, 3.0]), np.array([np.inf, -2.0])]) == (-2.0, 3.0)
+    assert r([np.array([np.nan, np.inf])]) is None and r([]) is None and r([np.array([])]) is None
+    lo, hi = r([np.full(5, 4.0)])
+    assert lo < 4.0 < hi and hi - lo == pytest.approx(0.4)
+    assert r([np.array([2.0, 5.0])]) == (2.0, 5.0)
+
+
+def test_the_band_of_a_batch_with_a_nan_sample_is_the_envelope_of_its_finite_values():
+    """min/max with a fallback to nanmin/nanmax: a NaN in one corner's record does not blank the band."""
+    nom = uv.VehicleParams()
+    ctrl = uv.PID(nom)
+    res = uv.simulate(ctrl, nom, t_final=2.0)
+    band = uv.simulate(ctrl, nom.corners(0.2), t_final=2.0)
+    band.p[3, 50] = np.nan
+    f = uv.plotting.StepFigure(panels=("p",))
+    f.update(res, band=band)
+    xy = f.bands["p"][0].get_xy()
+    k = band.p.shape[1]
+    lo, hi = xy[:k, 1], xy[k:2 * k, 1][::-1]
+    assert np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))
+    np.testing.assert_array_equal(lo, np.nanmin(band.p, axis=0))
+    np.testing.assert_array_equal(hi, np.nanmax(band.p, axis=0))

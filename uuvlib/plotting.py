@@ -93,6 +93,27 @@ def _series(result, name):
 _REF_PANELS = ("x_ref", "v_ref", "x_I_ref")
 
 
+def _data_range(arrays):
+    """(lo, hi) of the finite values of ``arrays`` (a span of at least 10 % of the value, or of 1, around a
+    constant), or None if there are none: what the y-limits must hold."""
+    lo, hi = np.inf, -np.inf
+    for y in arrays:
+        y = np.asarray(y, dtype=float).ravel()
+        a, b = y.min(initial=np.inf), y.max(initial=-np.inf)
+        if not (np.isfinite(a) and np.isfinite(b)):     # a NaN or an inf: the finite values only
+            y = y[np.isfinite(y)]
+            if not y.size:
+                continue
+            a, b = y.min(), y.max()
+        lo, hi = min(lo, a), max(hi, b)
+    if not np.isfinite(lo):
+        return None
+    if hi - lo < 1e-12:
+        span = max(abs(hi), 1.0) * 0.1
+        lo, hi = lo - span / 2, hi + span / 2
+    return lo, hi
+
+
 def _eps_locator(eps):
     """Ticks of a symlog axis linear inside +-eps: 0, +-eps, and the decades at least 10 eps out."""
     from matplotlib.ticker import Locator
@@ -305,6 +326,7 @@ class StepFigure:
             raise ValueError("band must be a batch SimResult (arrays of shape (n, k))")
         t = result.t
         ctrl = result.controller
+        before = {name: self.axes[name].get_ylim() for name in self.panels}
         rescaled = False        # every axes: re-render the whole background
         changed = set()         # these axes' limits or scale changed: re-render them only
         for name in self.panels:
@@ -321,7 +343,10 @@ class StepFigure:
             if band is not None:
                 for _, Y in _series(band, name)[:len(series)]:
                     Y = np.asarray(Y, dtype=float)
-                    envelopes.append((np.nanmin(Y, axis=0), np.nanmax(Y, axis=0)))
+                    lo, hi = Y.min(axis=0), Y.max(axis=0)
+                    if np.isnan(lo).any() or np.isnan(hi).any():      # (nanmin is several times slower)
+                        lo, hi = np.nanmin(Y, axis=0), np.nanmax(Y, axis=0)
+                    envelopes.append((lo, hi))
             while len(self.bands[name]) > len(envelopes):
                 self.bands[name].pop().remove()
             for k, (lo, hi) in enumerate(envelopes):
@@ -391,16 +416,57 @@ class StepFigure:
             ax0.set_xlim(t[0], t[-1])
             rescaled = True
         self.result, self.band = result, band
+        if changed and not rescaled:
+            self._reuse_kept_limits(before, shrink=tighten)
         if draw:
             self.redraw(full=rescaled, axes=changed)
         return self
+
+    def _reuse_kept_limits(self, before, shrink):
+        """New y-limits are needed: if a kept background's limits (:data:`BACKGROUNDS_KEPT`) would do for every
+        panel -- the data inside them (and filling 30 % of them at rest; while dragging, the limits before this
+        update inside them too: they only grow), everything else the same -- take those, so that its background
+        is restored instead of rendered.  Clicks that alternate between two values then render nothing after
+        the first round trip, even when a rest in between fitted the limits to the other value."""
+        if not self._bg_cache:
+            return False
+        canvas = self.fig.canvas
+        now = self._bg_state((canvas.get_width_height(physical=True), self._titles_key()))
+        names = {self.axes[n]: n for n in self.panels}
+        for state in reversed(list(self._bg_cache)):       # the newest first
+            if state[0] != now[0] or len(state[1]) != len(now[1]):
+                continue
+            ok = True
+            for ax, cand, cur in zip(self.fig.axes, state[1], now[1]):
+                if cand[0] != cur[0] or cand[2:] != cur[2:]:
+                    ok = False
+                    break
+                name = names.get(ax)
+                rng = _data_range(self._scale.get(name, ())) if name is not None else None
+                (c_lo, c_hi) = cand[1]
+                if rng is None:
+                    ok = cand[1] == cur[1]
+                else:
+                    lo, hi = rng
+                    ok = c_lo <= lo and hi <= c_hi and (hi - lo >= 0.3 * (c_hi - c_lo) if shrink else
+                                                        c_lo <= before[name][0] and before[name][1] <= c_hi)
+                if not ok:
+                    break
+            if ok:
+                for ax, cand in zip(self.fig.axes, state[1]):
+                    ax.set_ylim(*cand[1])
+                return True
+        return False
 
     def tighten(self, draw=True):
         """Fit y-limits that the data fill less than 30 % of (after updates with ``tighten=False``).
 
         Returns True if any limits changed (and then redraws)."""
+        before = {name: self.axes[name].get_ylim() for name in self.panels}
         changed = {name for name in self.panels
                    if name in self._scale and self._sticky_ylim(self.axes[name], self._scale[name], shrink=True)}
+        if changed:
+            self._reuse_kept_limits(before, shrink=True)
         if changed and draw:
             self.redraw(axes=changed)
         return bool(changed)
@@ -413,18 +479,11 @@ class StepFigure:
         Only the data, the envelope and the reference count: bounds such as +-T_max are drawn but do
         not set the scale (a 1 N thrust is not shown on a +-50 N axis).  Returns True if rescaled.
         """
-        lo, hi = np.inf, -np.inf
-        for y in arrays:
-            y = np.asarray(y, dtype=float).ravel()
-            y = y[np.isfinite(y)]
-            if y.size:
-                lo, hi = min(lo, y.min()), max(hi, y.max())
-        if not np.isfinite(lo):
+        rng = _data_range(arrays)
+        if rng is None:
             return False
+        lo, hi = rng
         span = hi - lo
-        if span < 1e-12:
-            span = max(abs(hi), 1.0) * 0.1
-            lo, hi = lo - span / 2, hi + span / 2
         cur_lo, cur_hi = ax.get_ylim()
         if shrink:
             ax._uuv_grew_in_drag = False        # fitted at rest (or set from code): a new drag starts tight
