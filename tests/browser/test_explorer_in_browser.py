@@ -26,7 +26,9 @@ from a slider), in the same browser session; its frames must equal the kernel's 
 
 Reported, not asserted (printed and written to ``artifacts/browser/explorer-timing.json``): per
 chapter and screen, the ratios of its frame rate and click latency to the baseline's, the load average, the median click -> new frame latency, the frames per second while dragging,
-how long the last frame comes after the mouse is released, and the kernel's time per update.
+how long the last frame comes after the mouse is released, the kernel's time per update, and, while
+dragging, how busy the machine's cores were and each part's CPU time per frame (browser, kernel,
+JupyterLab server, the test's own driver: ``cpu_use.py``).
 Screenshots of the explorer as a student sees it (taken once the frame equals the kernel's):
 ``artifacts/browser/explorer-<chapter>-<screen>.png``.
 """
@@ -41,6 +43,7 @@ import re
 import statistics
 import time
 
+import cpu_use
 import numpy as np
 import pytest
 from labtools import wait_for_kernel
@@ -91,6 +94,8 @@ JS_INSTRUMENT = "() => {" + JS_ROOT + """
   }
   window.__uuvDown = [];
   document.addEventListener('mousedown', () => window.__uuvDown.push(performance.now()), true);
+  window.__uuvMoves = 0;
+  document.addEventListener('mousemove', () => { window.__uuvMoves += 1; }, true);
   return true;
 }"""
 
@@ -156,6 +161,7 @@ _ax.set_ylim(-2.2, 2.2)
 _s = W.FloatSlider(value=1.0, min=0.0, max=3.0, step=0.01, description="phase", continuous_update=True)
 ex = types.SimpleNamespace(figure=types.SimpleNamespace(fig=_fig), n_updates=0, n_changes=0, timings=[])
 def _on(change):
+    ex.n_changes += 1
     t0 = time.perf_counter()
     _ln.set_ydata(np.sin(_x + change["new"]))
     _fig.canvas.draw_idle()
@@ -270,31 +276,52 @@ class Session:
         slider = root.locator(".widget-slider").first
         return slider, slider.locator(".noUi-handle").first, slider.locator(".noUi-base, .noUi-target").first
 
+    def changes(self):
+        """Slider values the kernel has received so far (``ex.n_changes``)."""
+        return int(self.kernel("print(ex.n_changes)").strip().splitlines()[-1])
+
     def drag(self, direction):
-        """A real 2 s mouse drag of the first slider's handle; returns timing of the frames it caused."""
+        """A real 2 s mouse drag of the first slider's handle; returns timing of the frames it caused.
+
+        Paced by the clock: the handle follows its path (to ``x1`` and half way back) in DRAG_SECONDS
+        whatever the browser's speed, with a move every 1/MOVES_PER_SECOND s or, when the browser takes
+        longer to accept one, as often as it does (reported: the moves the page received per second, and
+        the slider values that reached the kernel per second)."""
         _, handle, track = self.handle()
         hb, tb = handle.bounding_box(), track.bounding_box()
         x0, y = hb["x"] + hb["width"] / 2, hb["y"] + hb["height"] / 2
         x1 = tb["x"] + tb["width"] * (0.85 if direction > 0 else 0.15)
-        n = int(DRAG_SECONDS * MOVES_PER_SECOND)
-        before = self.frames()
+        before, changes0 = self.frames(), self.changes()
         mouse = self.page.mouse
         mouse.move(x0, y)
         mouse.down()
+        moves0 = self.page.evaluate("() => window.__uuvMoves")
+        cpu0 = cpu_use.snapshot(self.lab.proc.pid)
         t_start = self.page.evaluate("() => performance.now()")
-        for i in range(1, n + 1):
-            # there and back: from the handle to x1 and half way back
-            f = i / n
+        begin, sent = time.monotonic(), 0
+        while True:
+            f = min((time.monotonic() - begin) / DRAG_SECONDS, 1.0)
             x = x0 + (x1 - x0) * (2 * f if f <= 0.5 else 1.0 - (f - 0.5))
             mouse.move(x, y)
-            self.page.wait_for_timeout(1000 / MOVES_PER_SECOND)
+            sent += 1
+            if f >= 1.0:
+                break
+            wait = begin + sent / MOVES_PER_SECOND - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
         t_end = self.page.evaluate("() => performance.now()")
+        cpu1 = cpu_use.snapshot(self.lab.proc.pid)
+        moves = self.page.evaluate("() => window.__uuvMoves") - moves0
         mouse.up()
         self.wait_idle()
         stamps = self.page.evaluate(f"() => window.__uuvFrames.slice({before})")
         during = [s for s in stamps if t_start <= s <= t_end]
-        return {"frames_during": len(during), "seconds": (t_end - t_start) / 1000,
-                "fps": len(during) / max((t_end - t_start) / 1000, 1e-9),
+        seconds = max((t_end - t_start) / 1000, 1e-9)
+        changes = self.changes() - changes0
+        return {"frames_during": len(during), "seconds": seconds, "fps": len(during) / seconds,
+                "moves_per_s": moves / seconds, "values_per_s": changes / seconds,
+                "frames_per_value": len(stamps) / max(changes, 1),
+                "cpu": cpu_use.usage(cpu0, cpu1, len(during)),
                 "last_frame_after_release_ms": (max(stamps) - t_end) if stamps else None}
 
     def clicks(self, count):
@@ -367,7 +394,10 @@ def timing_report(artifacts):
     yield RESULTS
     nan = float("nan")
     print("\nchapter/screen: click->frame median/p90 ms | drag fps | ratios to the baseline at the same screen "
-          "(fps, click median) | last frame after release ms | kernel ms/update (median) | load | wrong pixels")
+          "(fps, click median) | last frame after release ms | kernel ms/update (median) | load | wrong pixels\n"
+          "    while dragging: mouse moves/s the page got, slider values/s that reached the kernel, frames per value | "
+          "kernel busy % | machine busy % (steal %) | CPU ms per frame: browser, kernel, server, driver, other | "
+          "busiest thread of the browser, of the kernel (% of the time it ran)")
     for key, r in RESULTS.items():
         base = RESULTS.get(f"{BASELINE}/{key.split('/')[1]}", {})
         fps_ratio = r.get("drag_fps", nan) / base["drag_fps"] if base.get("drag_fps") else nan
@@ -377,6 +407,13 @@ def timing_report(artifacts):
               f"{r.get('drag_fps', nan):5.1f} | {fps_ratio:4.2f} {click_ratio:4.2f} | "
               f"{r.get('release_lag_ms', nan):6.0f} | {r.get('kernel_ms', nan):6.1f} | {r.get('load1', nan):4.1f} | "
               f"{r.get('wrong_pixels')}")
+        cpu = r.get("cpu_ms_per_frame") or {}
+        print(f"  {'':32s} {r.get('moves_per_s', nan):4.1f} {r.get('values_per_s', nan):4.1f} "
+              f"{r.get('frames_per_value', nan):4.2f} | {100 * r.get('kernel_busy', nan):3.0f} % | "
+              f"{100 * r.get('machine_busy', nan):3.0f} % ({100 * r.get('steal', nan):2.0f} %) | "
+              + " ".join(f"{cpu.get(role, nan):5.1f}" for role in cpu_use.ROLES) + " | "
+              + ", ".join(f"{b.get('name')} {100 * b.get('busy', nan):.0f} %"
+                          for b in (r.get("busiest_thread") or {}).values()))
     (artifacts / "explorer-timing.json").write_text(json.dumps(RESULTS, indent=1))
 
 
@@ -447,12 +484,28 @@ def test_explorer_frames_equal_the_kernel_figure_and_fit_the_screen(chapter, scr
         "click_p90_ms": float(np.quantile(lat, 0.9)) if lat else float("nan"),
         "drag_fps": statistics.median(d["fps"] for d in drags),
         "release_lag_ms": statistics.median(d["last_frame_after_release_ms"] or 0.0 for d in drags),
+        # the input side of the frame rate: mouse moves the page got, slider values that reached the kernel
+        "moves_per_s": statistics.median(d["moves_per_s"] for d in drags),
+        "values_per_s": statistics.median(d["values_per_s"] for d in drags),
+        "frames_per_value": statistics.median(d["frames_per_value"] for d in drags),
+        "kernel_busy": statistics.median(d["cpu"]["cpu_s"]["kernel"] / max(d["cpu"]["wall_s"], 1e-9) for d in drags),
         "drags": drags, "kernel_ms": statistics.median(kernel_ms) if kernel_ms else float("nan"),
+        # while dragging: how busy the machine was, and each part's CPU time per frame (tests/browser/cpu_use.py)
+        "machine_busy": statistics.median(d["cpu"]["machine_busy"] for d in drags),
+        "steal": statistics.median(d["cpu"]["steal"] for d in drags),
+        "cpu_ms_per_frame": {role: statistics.median(d["cpu"]["ms_per_frame"][role] for d in drags)
+                             for role in cpu_use.ROLES},
+        "busiest_thread": {role: {"name": drags[-1]["cpu"]["busiest_thread"].get(role, {}).get("name"),
+                                  "busy": statistics.median(d["cpu"]["busiest_thread"].get(role, {}).get("busy", 0.0)
+                                                            for d in drags)} for role in ("browser", "kernel")},
         "wrong_pixels": [c["wrong_pixels"] for c in checks], "checks": checks,
         "layout": lay, "layout_problems": problems, "in_view_with_first_slider": view,
         "file_browser_open": crowded,
         "js_errors": page.js_errors[:5]}
 
+    # the CPU accounting found the processes that made the frames (else its figures would be empty)
+    used = {role: sum(d["cpu"]["cpu_s"][role] for d in drags) for role in ("browser", "kernel")}
+    assert all(v > 0 for v in used.values()), f"no CPU time found for the browser or the kernel while dragging: {used}"
     wrong = [c for c in checks if c["wrong_pixels"]]
     assert not wrong, ("browser canvas differs from the kernel's figure: " +
                        "; ".join(f"{c['what']}: {c['wrong_pixels']} px ({100 * c['fraction']:.2f} %), "
