@@ -7,7 +7,8 @@ notebook (``%matplotlib widget``, ``import uuvlib as uv``, the cell itself), at 
 with the file browser open -- the figure moves below the sliders; its top must be in view, how
 much of it needs a scroll is reported -- and then closed).  Then, with Playwright's mouse (no key presses):
 
-* 2 s drags of the first gain slider (60 mouse moves per second, there and back) and clicks
+* 2 s drags of the first gain slider (by the clock, there and back: a mouse move every 1/60 s, or as
+  often as the browser takes them) and clicks
   on its track (how many: ``WORK``); after each, once the kernel and the browser are idle, the browser's canvas
   pixels must equal the kernel's own figure buffer (``fig.canvas.buffer_rgba()``, saved by code
   executed in the kernel): **0 differing pixels** (a stale or dropped partial frame leaves
