@@ -330,6 +330,12 @@ def test_shared_sample_times_and_constant_reference_are_read_only_and_right_for_
     e = uv.simulate(uv.PID(nom), nom, sq, t_final=2.0, record_every=7)
     np.testing.assert_array_equal(e.r, [sq(k * 0.01) for k in np.r_[np.arange(0, 201, 7), 200]])
     e.r[0] = 0.0        # a time-varying reference's record is the run's own
+    # a long run's records are its own (not kept once the result is dropped), and writable
+    T = (uv.simulation.SHARED_RECORD_MAX + 10) * 0.01
+    f, g = (uv.simulate(uv.PID(nom), nom, 1.0, t_final=T) for _ in range(2))
+    assert f.t is not g.t and f.t.flags.writeable and f.r.flags.writeable
+    np.testing.assert_array_equal(f.t, g.t)
+    assert f.t.size == uv.simulation.SHARED_RECORD_MAX + 11 and f.t[-1] == pytest.approx(T)
 
 
 def test_effort_and_saturated_time_are_counted_at_the_full_rate_whatever_the_decimation():

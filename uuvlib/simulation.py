@@ -70,7 +70,8 @@ class SimResult:
     Ts : sample period (s)
 
     ``t``, and ``r`` of a constant reference, are read-only arrays shared by the runs that
-    have the same samples (a slider's runs, a sweep); ``res.t.copy()`` gives one to change.
+    have the same samples (a slider's runs, a sweep), up to ``SHARED_RECORD_MAX`` (131,072) kept
+    samples; ``res.t.copy()`` gives one to change.
     """
 
     t: np.ndarray
@@ -862,6 +863,9 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
 # (a slider's runs, a sweep): two fewer arrays to make per run
 _TIMES: dict = {}
 
+#: Longest records shared that way (samples): a long run's arrays are its own, not kept after it is dropped.
+SHARED_RECORD_MAX = 2 ** 17
+
 
 def _time_and_reference(N, Ts, record_every, r_all):
     """``(t, r)`` of the kept samples: every ``record_every``-th of ``0..N`` and the last one."""
@@ -870,19 +874,19 @@ def _time_and_reference(N, Ts, record_every, r_all):
     got = _TIMES.get(key)
     if got is not None:
         return got if const else (got[0], _kept(r_all, N, record_every))
-    if record_every == 1:
-        t = np.arange(N + 1) * Ts
-    else:
-        t = _kept(np.arange(N + 1), N, record_every) * Ts
-    t.setflags(write=False)
-    r_rec = None
-    if const:
-        r_rec = np.full(t.size, r_all[0])
-        r_rec.setflags(write=False)
-    if len(_TIMES) >= 16:
-        _TIMES.pop(next(iter(_TIMES)))
-    _TIMES[key] = (t, r_rec)
-    return (t, r_rec) if const else (t, _kept(r_all, N, record_every))
+    keep = np.arange(0, N + 1, record_every)
+    if keep[-1] != N:
+        keep = np.append(keep, N)
+    t = keep * Ts
+    r_rec = np.full(t.size, r_all[0]) if const else _kept(r_all, N, record_every)
+    if t.size <= SHARED_RECORD_MAX:
+        t.setflags(write=False)
+        if const:
+            r_rec.setflags(write=False)
+        if len(_TIMES) >= 16:
+            _TIMES.pop(next(iter(_TIMES)))
+        _TIMES[key] = (t, r_rec if const else None)
+    return t, r_rec
 
 
 def _kept(a, N, record_every):
