@@ -433,6 +433,7 @@ class StepFigure:
         canvas = self.fig.canvas
         now = self._bg_state((canvas.get_width_height(physical=True), self._titles_key()))
         names = {self.axes[n]: n for n in self.panels}
+        ranges = {ax: _data_range(self._scale.get(n, ())) for ax, n in names.items()}
         for state in reversed(list(self._bg_cache)):       # the newest first
             if state[0] != now[0] or len(state[1]) != len(now[1]):
                 continue
@@ -441,8 +442,7 @@ class StepFigure:
                 if cand[0] != cur[0] or cand[2:] != cur[2:]:
                     ok = False
                     break
-                name = names.get(ax)
-                rng = _data_range(self._scale.get(name, ())) if name is not None else None
+                name, rng = names.get(ax), ranges.get(ax)
                 (c_lo, c_hi) = cand[1]
                 if rng is None:
                     ok = cand[1] == cur[1]

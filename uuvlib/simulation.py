@@ -872,29 +872,22 @@ def _time_and_reference(N, Ts, record_every, r_all):
     const = r_all.shape[0] == 1
     key = (N, Ts, record_every, float(r_all[0]) if const else None)
     got = _TIMES.get(key)
-    if got is not None:
-        return got if const else (got[0], _kept(r_all, N, record_every))
-    keep = np.arange(0, N + 1, record_every)
-    if keep[-1] != N:
-        keep = np.append(keep, N)
-    t = keep * Ts
-    r_rec = np.full(t.size, r_all[0]) if const else _kept(r_all, N, record_every)
-    if t.size <= SHARED_RECORD_MAX:
-        t.setflags(write=False)
-        if const:
-            r_rec.setflags(write=False)
-        if len(_TIMES) >= 16:
-            _TIMES.pop(next(iter(_TIMES)))
-        _TIMES[key] = (t, r_rec if const else None)
-    return t, r_rec
-
-
-def _kept(a, N, record_every):
-    """The kept samples of ``a`` (N + 1 of them): every ``record_every``-th and the last one."""
-    if record_every == 1:
-        return a
-    keep = a[::record_every]
-    return keep if N % record_every == 0 else np.append(keep, a[N])
+    if got is None:
+        keep = np.arange(0, N + 1, record_every)
+        if keep[-1] != N:
+            keep = np.append(keep, N)
+        t = keep * Ts
+        r_const = np.full(t.size, r_all[0]) if const else None
+        if t.size <= SHARED_RECORD_MAX:
+            for a in (t, r_const):
+                if a is not None:
+                    a.setflags(write=False)
+            if len(_TIMES) >= 16:
+                _TIMES.pop(next(iter(_TIMES)))
+            _TIMES[key] = (t, keep, r_const)
+    else:
+        t, keep, r_const = got
+    return t, (r_const if const else r_all if record_every == 1 else r_all[keep])
 
 
 def _available_memory():
