@@ -319,13 +319,35 @@ def dirty_derivative(s, i, p, beta, gain2):
     ``beta = (2 sigma - Ts)/(2 sigma + Ts)``, ``gain2 = 2/(2 sigma + Ts)``: the Tustin
     discretization of ``s/(sigma s + 1)``.  The first sample starts the filter without a kick.
     """
+    # (p_{k-1} read and "started" written whatever the test gives: a load or a store under a condition
+    # keeps a batch's loop over vehicles scalar)
+    p_prev = s[i]
     if s[i + 2] == 0.0:
-        s[i] = p
-        s[i + 2] = 1.0
+        p_prev = p
+    s[i + 2] = 1.0
     # d_k = beta d_{k-1} + gain2 (p_k - p_{k-1})
-    s[i + 1] = beta * s[i + 1] + gain2 * (p - s[i])
+    s[i + 1] = beta * s[i + 1] + gain2 * (p - p_prev)
     s[i] = p
     return s[i + 1]
+
+
+@njit
+def integrator_antiwindup(aw, Ts, k1, T_unsat, T):
+    """Correction of the integrator ``x_I`` after saturation (PID, LQR and MRAC; listings of sections 2 and 6).
+
+    ``k1`` is the gain on ``x_I`` in ``T`` (``k_i`` of the PID, ``K_1`` of the LQR).  "back-calculation":
+    ``x_I += Ts/k1 (T_unsat - T)``; with ``T = -k1 x_I + ...`` it pulls ``T_unsat`` toward ``T``.
+    "notes": the listings' ``x_I += Ts/k1 (T - T_unsat)``, which feeds windup (ERRATA.md, E4).
+    The correction is returned, not added, so that a batch's loop over vehicles has no conditional
+    store and stays SIMD.
+    """
+    if k1 == 0.0:
+        return 0.0
+    if aw == AW_BACK:
+        return Ts / k1 * (T_unsat - T)
+    if aw == AW_NOTES:
+        return Ts / k1 * (T - T_unsat)
+    return 0.0
 
 
 def _filter_gains(sigma, Ts):
@@ -358,13 +380,9 @@ def pid_law(g, s, p, v, r, sig):
     # T = -k_p e - k_i int(e) - k_d v        (2)
     T_unsat = -kp * error - ki * s[0] - kd * d
     T = _sat(T_unsat, T_max)
-    if ki > 0.0:
-        if aw == AW_BACK:
-            # I += Ts/k_i (T_unsat - T): since T = -k_i I + ..., this pulls T_unsat toward T
-            s[0] = s[0] + Ts / ki * (T_unsat - T)
-        elif aw == AW_NOTES:
-            # section 2 listing, verbatim: I += Ts/k_i (T - T_unsat)
-            s[0] = s[0] + Ts / ki * (T - T_unsat)
+    # back-calculation: I += Ts/k_i (T_unsat - T), which pulls T_unsat toward T (since T = -k_i I + ...);
+    # "notes": the section 2 listing verbatim, I += Ts/k_i (T - T_unsat)
+    s[0] = s[0] + integrator_antiwindup(aw, Ts, ki, T_unsat, T)
     sig[0] = s[0]
     sig[1] = T_unsat
     return T

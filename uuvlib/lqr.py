@@ -16,7 +16,7 @@ import numpy as np
 
 from . import _validate as V
 from ._jit import njit
-from .controllers import ANTIWINDUP, AW_BACK, AW_NOTES, Controller, _constants, _Memory
+from .controllers import ANTIWINDUP, Controller, _constants, _Memory, integrator_antiwindup
 from .plant import sat as _sat
 
 #: State matrix of the integrator-augmented model, section 9.1.1.
@@ -151,23 +151,6 @@ def lqr_law(g, s, p, v, r, sig):
     s[0] = s[0] + integrator_antiwindup(aw, Ts, k1, T_unsat, T)
     sig[0] = s[0]
     return T
-
-
-@njit
-def integrator_antiwindup(aw, Ts, k1, T_unsat, T):
-    """Correction of ``x_I`` after saturation (LQR and MRAC, section 6 listing).
-
-    "back-calculation": ``x_I += Ts/K_1 (T_unsat - T)``; with ``T = -K_1 x_I + ...`` it pulls
-    ``T_unsat`` toward ``T``.  "notes": the listing's ``x_I += Ts/K_1 (T - T_unsat)``, which feeds
-    windup (ERRATA.md, E4).
-    """
-    if k1 == 0.0:
-        return 0.0
-    if aw == AW_BACK:
-        return Ts / k1 * (T_unsat - T)
-    if aw == AW_NOTES:
-        return Ts / k1 * (T - T_unsat)
-    return 0.0
 
 
 class LQR(Controller):
