@@ -1,0 +1,91 @@
+"""What each control law costs in a batch's loop over vehicles, alone, and whether LLVM made it SIMD.
+
+    python benchmarks/law_cost.py            # every law at its defaults and with its options
+    python benchmarks/law_cost.py --n 1000 --samples 2000
+
+The loop of ``uv.simulate``'s batch path, cut down to the law: for every sample, for every
+vehicle, ``T[i] = law(g, lane(S, i), p[i], v[i], r, lane(sig, i))`` -- the same inlined law,
+the same memory layout (one row per memory slot, vehicles along the row) and the same
+compiler options as ``uuvlib.simulation``, with no plant, no saturation, no recording.  The
+states are fixed, so each law does the same arithmetic every sample.
+
+Printed per law and option set: ns per vehicle-sample (best of 5, each ``samples`` x ``n``),
+the ratio to PID at its defaults (the probe's law, ``benchmarks/compiled_probe.py``), and
+``simd``: whether LLVM's loop vectorizer transformed the loop over vehicles (the
+``llvm.loop.isvectorized`` mark in the optimized IR).  A vectorized loop can still be slow
+when part of it is not (a load or store under a condition is emulated lane by lane), which
+is what the time shows.  This is issue 22's "MRAC within 2x of PID" at the level where it is
+decided.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from numba import njit
+
+import uuvlib as uv
+from uuvlib import simulation as S
+from uuvlib._jit import lane
+
+
+def _loop(law, afn):
+    # the same fastmath flags as the entry points in uuvlib.simulation (afn: MRAC's ||e|| as a sqrt)
+    @njit(fastmath={"afn"} if afn else False)
+    def loop(g, mem, sig, p, v, r, T, samples):
+        for _ in range(samples):
+            for i in range(p.shape[0]):
+                T[i] = law(g, lane(mem, i), p[i], v[i], r, lane(sig, i))
+    return loop
+
+
+CASES = [
+    ("PID", lambda M: uv.PID(M)),
+    ("PID sigma=0.05, antiwindup=notes", lambda M: uv.PID(M, sigma=0.05, antiwindup="notes")),
+    ("Backstepping", lambda M: uv.Backstepping(M)),
+    ("Backstepping pdot=measured", lambda M: uv.Backstepping(M, pdot="measured", sigma=0.05)),
+    ("FeedbackLinearization", lambda M: uv.FeedbackLinearization(M)),
+    ("SlidingMode", lambda M: uv.SlidingMode(M)),
+    ("LQR", lambda M: uv.LQR(M)),
+    ("MRAC", lambda M: uv.MRAC(M)),
+]
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--n", type=int, default=1000, help="vehicles (default 1000)")
+    ap.add_argument("--samples", type=int, default=2000, help="samples per timed call (default 2000)")
+    a = ap.parse_args(argv)
+    M = uv.VehicleParams()
+    rng = np.random.default_rng(0)
+    p, v = 0.1 * rng.standard_normal(a.n), 0.1 * rng.standard_normal(a.n)
+    loops, rows = {}, []
+    for label, make in CASES:
+        c = make(M)
+        law = type(c)._law
+        if law not in loops:
+            loops[law] = _loop(S._inlined(law), law is S.LAWS[-1])
+        loop = loops[law]
+        g = tuple(c._g.tolist())
+        mem = np.repeat(c._s[:, None], a.n, axis=1)
+        sig = np.empty((c._n_signals, a.n))
+        T = np.empty(a.n)
+        loop(g, mem, sig, p, v, 1.0, T, 1)
+        simd = "llvm.loop.isvectorized" in loop.inspect_llvm(loop.signatures[0])
+        best = np.inf
+        for _ in range(5):
+            t0 = time.perf_counter()
+            loop(g, mem, sig, p, v, 1.0, T, a.samples)
+            best = min(best, time.perf_counter() - t0)
+        rows.append((label, best / (a.n * a.samples) * 1e9, simd))
+    base = rows[0][1]
+    print(f"the law alone in the batch loop: {a.n} vehicles x {a.samples} samples, best of 5")
+    print(f"{'law':36s} {'ns/vehicle-sample':>18s} {'/ PID':>7s}  simd")
+    for label, ns, simd in rows:
+        print(f"{label:36s} {ns:18.2f} {ns / base:7.2f}  {'yes' if simd else 'no'}")
+
+
+if __name__ == "__main__":
+    main()
