@@ -53,6 +53,30 @@ CASES = [
 ]
 
 
+_LOOPS: dict = {}
+
+
+def thrust(ctrl, p, v, r, samples):
+    """``ctrl``'s law run ``samples`` times on the vehicles' fixed states ``p``, ``v`` (arrays, one entry
+    per vehicle), from the memory of ``ctrl.reset()``.
+
+    Returns ``(T, loop, args)``: the last sample's thrust, the compiled loop, and its arguments without
+    the sample count (``loop(*args, samples)`` runs it again, on the memory it left).
+    ``tests/test_law_cost.py`` checks ``T`` against ``ctrl.update``, so that what is timed is the law.
+    """
+    law = type(ctrl)._law
+    if law not in _LOOPS:
+        _LOOPS[law] = _loop(S._inlined(law), law is S.LAWS[-1])
+    loop = _LOOPS[law]
+    ctrl.reset()
+    n = p.shape[0]
+    # the batch layout of uuvlib.simulation: memory S[slot, vehicle], signals sig[signal, vehicle]
+    args = (tuple(ctrl._g.tolist()), np.repeat(ctrl._s[:, None], n, axis=1), np.empty((ctrl._n_signals, n)),
+            p, v, float(r), np.empty(n))
+    loop(*args, samples)
+    return args[-1].copy(), loop, args
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--n", type=int, default=1000, help="vehicles (default 1000)")
@@ -61,23 +85,14 @@ def main(argv=None):
     M = uv.VehicleParams()
     rng = np.random.default_rng(0)
     p, v = 0.1 * rng.standard_normal(a.n), 0.1 * rng.standard_normal(a.n)
-    loops, rows = {}, []
+    rows = []
     for label, make in CASES:
-        c = make(M)
-        law = type(c)._law
-        if law not in loops:
-            loops[law] = _loop(S._inlined(law), law is S.LAWS[-1])
-        loop = loops[law]
-        g = tuple(c._g.tolist())
-        mem = np.repeat(c._s[:, None], a.n, axis=1)
-        sig = np.empty((c._n_signals, a.n))
-        T = np.empty(a.n)
-        loop(g, mem, sig, p, v, 1.0, T, 1)
+        _, loop, args = thrust(make(M), p, v, 1.0, 1)
         simd = "llvm.loop.isvectorized" in loop.inspect_llvm(loop.signatures[0])
         best = np.inf
         for _ in range(5):
             t0 = time.perf_counter()
-            loop(g, mem, sig, p, v, 1.0, T, a.samples)
+            loop(*args, a.samples)
             best = min(best, time.perf_counter() - t0)
         rows.append((label, best / (a.n * a.samples) * 1e9, simd))
     base = rows[0][1]
