@@ -3,11 +3,13 @@
     python benchmarks/law_cost.py            # every law at its defaults and with its options
     python benchmarks/law_cost.py --n 1000 --samples 2000
 
-The loop of ``uv.simulate``'s batch path, cut down to the law: for every sample, for every
-vehicle, ``T[i] = law(g, lane(S, i), p[i], v[i], r, lane(sig, i))`` -- the same inlined law,
-the same memory layout (one row per memory slot, vehicles along the row) and the same
-compiler options as ``uuvlib.simulation``, with no plant, no saturation, no recording.  The
-states are fixed, so each law does the same arithmetic every sample.
+The loop of ``uv.simulate``'s batch path, cut down to the law: for every sample, for every block
+of ``BLOCK`` vehicles, for every vehicle ``l`` of the block,
+``x[T] = law(g, block_lane(S[b], l), x[p], x[v], r, block_lane(SIG[b], l))`` with
+``x = block_lane(W[b], l)`` -- the same inlined law, the same memory layout (blocks
+``X[block, row, vehicle]``, :func:`uuvlib._jit.block_lane`) and the same compiler options as
+``uuvlib.simulation``, with no plant, no saturation, no recording.  The states are fixed, so each
+law does the same arithmetic every sample.
 
 Printed per law and option set: ns per vehicle-sample (best of 5, each ``samples`` x ``n``),
 the ratio to PID at its defaults (the probe's law, ``benchmarks/compiled_probe.py``), and
@@ -28,16 +30,20 @@ from numba import njit
 
 import uuvlib as uv
 from uuvlib import simulation as S
-from uuvlib._jit import lane
+from uuvlib._jit import BLOCK, block_lane
 
 
 def _loop(law, afn):
-    # the same fastmath flags as the entry points in uuvlib.simulation (afn: MRAC's ||e|| as a sqrt)
-    @njit(fastmath={"afn"} if afn else False)
-    def loop(g, mem, sig, p, v, r, T, samples):
+    # the same options as the entry points in uuvlib.simulation (afn: MRAC's ||e|| as a sqrt;
+    # error_model="numpy" as every kernel of uuvlib._jit.njit)
+    @njit(fastmath={"afn"} if afn else False, error_model="numpy")
+    def loop(g, mem, sig, W, r, n, samples):
         for _ in range(samples):
-            for i in range(p.shape[0]):
-                T[i] = law(g, lane(mem, i), p[i], v[i], r, lane(sig, i))
+            for b in range(W.shape[0]):
+                s, q, w = mem[b], sig[b], W[b]
+                for l in range(min(BLOCK, n - b * BLOCK)):
+                    x = block_lane(w, l)
+                    x[2] = law(g, block_lane(s, l), x[0], x[1], r, block_lane(q, l))
     return loop
 
 
@@ -70,11 +76,14 @@ def thrust(ctrl, p, v, r, samples):
     loop = _LOOPS[law]
     ctrl.reset()
     n = p.shape[0]
-    # the batch layout of uuvlib.simulation: memory S[slot, vehicle], signals sig[signal, vehicle]
-    args = (tuple(ctrl._g.tolist()), np.repeat(ctrl._s[:, None], n, axis=1), np.empty((ctrl._n_signals, n)),
-            p, v, float(r), np.empty(n))
+    nb = -(-n // BLOCK)
+    # the batch layout of uuvlib.simulation: memory, signals and the state (p, v, T) in blocks of BLOCK vehicles
+    mem = np.empty((nb, ctrl._s.size, BLOCK))
+    mem[...] = ctrl._s[None, :, None]
+    W = S._to_blocks(np.stack([p, v, np.zeros(n)]), nb)
+    args = (tuple(ctrl._g.tolist()), mem, np.empty((nb, ctrl._n_signals, BLOCK)), W, float(r), n)
     loop(*args, samples)
-    return args[-1].copy(), loop, args
+    return S._from_blocks(W, n)[2], loop, args
 
 
 def main(argv=None):

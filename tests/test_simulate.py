@@ -395,6 +395,43 @@ def test_one_diverging_vehicle_of_a_batch_is_named():
         uv.simulate(stiff, batch, 1.0, t_final=2.0, x0=(0.0, np.array([0.0, 1.0, 0.0])), substeps=4)
 
 
+def test_a_diverging_vehicle_in_a_later_block_of_the_batch_loop_is_named():
+    """The compiled loop keeps a batch in blocks of BLOCK vehicles: vehicle i of block b is
+    i = b BLOCK + l; the one that diverges is named by its index in the batch, not in its block."""
+    nom = uv.VehicleParams()
+    n = uv._jit.BLOCK + 40
+    bad = uv._jit.BLOCK + 17
+    T_max = np.full(n, 50.0)
+    T_max[bad] = 1e12
+    v0 = np.zeros(n)
+    v0[bad] = 1.0
+    stiff = uv.PID(nom.replace(T_max=1e12), kp=0.0, ki=0.0, kd=1e6)
+    with pytest.raises(uv.SimulationDiverged, match=rf"vehicle {bad} of the batch\)"):
+        uv.simulate(stiff, uv.VehicleParams(m=np.full(n, 10.0), T_max=T_max), 1.0, t_final=2.0, x0=(0.0, v0),
+                    substeps=4)
+
+
+@pytest.mark.parametrize("C", uv.CONTROLLERS, ids=lambda c: c.__name__)
+def test_the_memory_a_batch_leaves_is_each_vehicles_own_across_blocks(C):
+    """After a batch, ``ctrl`` holds each vehicle's memory (as after ``update()`` on arrays), read back from
+    the blocks of the compiled loop: a vehicle in the second, partial block has the memory its own run leaves."""
+    n = uv._jit.BLOCK + 9
+    batch = uv.VehicleParams.sample(n, 0.2, seed=8, v_c=0.3)
+    ctrl = C(uv.VehicleParams())
+    uv.simulate(ctrl, batch, 1.5, t_final=4.0)
+    assert ctrl._S.shape == (n, ctrl._s.size)
+    for i in (0, 1, uv._jit.BLOCK - 1, uv._jit.BLOCK, n - 1):
+        alone = C(uv.VehicleParams())
+        uv.simulate(alone, batch[i], 1.5, t_final=4.0)
+        np.testing.assert_array_equal(ctrl._S[i], alone._s, err_msg=f"vehicle {i}")
+    # and the next update() on arrays continues from that memory, vehicle by vehicle
+    x = (np.linspace(0.9, 1.1, n), np.zeros(n))
+    T = ctrl.update(x, 1.5)
+    alone = C(uv.VehicleParams())
+    uv.simulate(alone, batch[n - 1], 1.5, t_final=4.0)
+    assert T[n - 1] == alone.update((x[0][n - 1], 0.0), 1.5)
+
+
 @pytest.mark.parametrize("kwargs, match", [({"x0": (0.0, 1e110)}, r"needs more than \d+ RK4 substeps"),
                                            ({"mu1": 1e200}, r"needs more than \d+ RK4 substeps")])
 def test_absurd_plants_get_a_message_not_an_overflow(kwargs, match):

@@ -15,8 +15,8 @@ says why every new Python process compiles them again (:data:`CACHE_PROBLEM`).
 
 The simulation loop (:mod:`uuvlib.simulation`) is one compiled function per law, into which
 numba copies the law (``inline=True``: ``inline="always"``) and LLVM the small kernels it
-calls, so that the law, the plant and the RK4 step are straight-line code in the loop.  :func:`lane`
-is what lets the loop hand a law the memory of vehicle ``i`` of a batch without a copy.
+calls, so that the law, the plant and the RK4 step are straight-line code in the loop.
+:func:`block_lane` is what lets the loop hand a law the memory of one vehicle of a batch without a copy.
 """
 
 from __future__ import annotations
@@ -126,13 +126,24 @@ def njit(fn=None, *, inline=False, fastmath=False):
     return _numba.njit(cache=False, **opts)(fn)
 
 
-def lane(A, i):
-    """Column ``i`` of the C-contiguous 2-D array ``A``: ``lane(A, i)[j]`` is ``A[j, i]`` (read and write).
+#: Vehicles per block of a batch's per-vehicle arrays (:func:`block_lane`): a multiple of every SIMD width.
+BLOCK = 256
 
-    The simulation loop keeps a batch's controller memory as ``S[slot, vehicle]``, so that one
-    memory slot of consecutive vehicles is contiguous (what SIMD wants), and passes the law
-    ``lane(S, i)``; the law indexes it as its own 1-D memory ``s[slot]``.  In plain Python this
-    is the numpy view ``A[:, i]``; compiled, a pointer and a stride, with no allocation.
+
+def block_lane(A, i):
+    """Column ``i`` of a C-contiguous 2-D array with :data:`BLOCK` columns: ``block_lane(A, i)[j]`` is
+    ``A[j, i]`` (read and write).  In plain Python this is the numpy view ``A[:, i]``; compiled, a
+    pointer and the stride :data:`BLOCK`, a constant, with no allocation (``A`` must have
+    :data:`BLOCK` columns: the stride is not read from it).
+
+    The simulation loop keeps each per-vehicle array of a batch (controller memory, signals, state,
+    plant) as blocks ``X[block, row, slot]`` of :data:`BLOCK` vehicles and passes the law
+    ``block_lane(S[b], l)``, which the law indexes as its own 1-D memory ``s[slot]``.  One row of
+    consecutive vehicles is contiguous (what SIMD wants), and every row of a block is a constant
+    distance from the others, so the compiler can prove that the law's reads and writes of a
+    vehicle's rows do not overlap its neighbours' without a run-time check per pair of rows.  With
+    rows ``n`` apart (``n`` known only at run time), a law with many rows (MRAC: 12 memory and 11
+    signal rows) needs more such checks than LLVM's vectorizer allows, and its loop stays scalar.
     """
     return A[:, i]
 
@@ -155,7 +166,7 @@ if _numba is not None:
             super().__init__(dmm, fe_type, [("data", _nt.CPointer(_nt.float64)), ("stride", _nt.intp)])
 
     @intrinsic
-    def _make_lane(typingctx, A, i):
+    def _make_block_lane(typingctx, A, i):
         if not (isinstance(A, _nt.Array) and A.ndim == 2 and A.layout == "C" and A.dtype == _nt.float64
                 and isinstance(i, _nt.Integer)):
             return None
@@ -164,7 +175,8 @@ if _numba is not None:
             arr = context.make_array(sig.args[0])(context, builder, args[0])
             ln = cgutils.create_struct_proxy(_LANE)(context, builder)
             ln.data = builder.gep(arr.data, [context.cast(builder, args[1], sig.args[1], _nt.intp)])
-            ln.stride = cgutils.unpack_tuple(builder, arr.shape)[1]
+            # the row length as a compile-time constant: rows a known distance apart
+            ln.stride = context.get_constant(_nt.intp, BLOCK)
             return ln._getvalue()
 
         return _LANE(A, i), codegen
@@ -190,9 +202,9 @@ if _numba is not None:
 
         return _nt.none(ln, j, x), codegen
 
-    @overload(lane)
-    def _ov_lane(A, i):
-        return lambda A, i: _make_lane(A, i)
+    @overload(block_lane)
+    def _ov_block_lane(A, i):
+        return lambda A, i: _make_block_lane(A, i)
 
     @overload(operator.getitem)
     def _ov_getitem(ln, j):

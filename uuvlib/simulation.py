@@ -29,7 +29,7 @@ import numpy as np
 
 from . import _validate as V
 from . import _jit
-from ._jit import lane, njit, on_arrays
+from ._jit import BLOCK, block_lane, njit, on_arrays
 from .controllers import (Controller, backstepping_law, feedback_linearization_law, pid_law,
                           sliding_mode_law)
 from .lqr import lqr_law
@@ -178,73 +178,118 @@ LAWS = (pid_law, backstepping_law, feedback_linearization_law, sliding_mode_law,
 _B, _C1, _C2, _VC, _TMAX = range(5)
 
 
+# rows of a block of the state array W: the state, the sums over the samples, then scratch
+_P, _V, _EFFORT, _SATURATED, _T, _PM, _VM = range(7)
+# W's rows in the records REC = (p, v, T[, p_meas, v_meas])
+_RECORDED = (_P, _V, _T, _PM, _VM)
+
+
 @njit(inline=True)
 def _advance(law, g, S, SIG, SIGREC, REC, W, plant, r, noise, sigma, status, k0, k1, N, substeps, Ts, record_every, j):
     """Samples ``k0 .. k1-1`` of ``n`` vehicles with the same ``law`` and constants ``g``: time outside,
     vehicles inside, so that the compiler runs vehicles side by side (SIMD, and independent
     instructions in flight); each vehicle's numbers are those of a run on its own.
 
-    Column ``i`` is vehicle ``i``: ``S[:, i]`` its controller memory (``lane(S, i)`` is the law's ``s``),
-    ``plant[:, i] = (alpha/m, mu1/m, mu2/m, v_c, T_max)``, and the rows of ``W`` are its state ``p``,
-    ``v``, the sums ``effort`` (``|T| Ts``) and ``saturated`` (``Ts`` where ``|T| >= T_max``) over the
-    samples ``0 .. N-1``, then scratch (the thrust and the measured ``p``, ``v``).  ``r``: (N+1,)
-    reference samples, or (1,) for a constant; ``noise``: (n, 2, N+1) standard normal draws (or an
-    empty array: no noise), scaled by ``sigma = (sigma_p, sigma_v)``.  Every ``record_every``-th
-    sample and the last one (``N``) go to row ``j`` (then ``j += 1``) of the time-major records
-    ``REC = (p, v, T[, p_meas, v_meas])``, each (K, n), and of ``SIGREC`` (K, signals, n); the law
-    writes the signals of the other samples to ``SIG`` (signals, n), and of every sample when
-    ``SIGREC`` has no rows (``simulate(signals=False)``).  Returns ``(j, k)``: ``k`` the
+    The per-vehicle arrays are blocks of :data:`BLOCK` vehicles, ``X[b, row, l]`` for vehicle
+    ``i = b BLOCK + l`` (:func:`block_lane`; the tail of the last block is never touched): ``S`` the
+    controller memory (``block_lane(S[b], l)`` is the law's ``s``), ``SIG`` the signals the law writes,
+    ``plant`` the rows ``(alpha/m, mu1/m, mu2/m, v_c, T_max)``, and ``W`` the state ``p``, ``v``, the
+    sums ``effort`` (``|T| Ts``) and ``saturated`` (``Ts`` where ``|T| >= T_max``) over the samples
+    ``0 .. N-1``, then scratch (the thrust and the measured ``p``, ``v``).  ``status``: (n,).
+    ``r``: (N+1,) reference samples, or (1,) for a constant; ``noise``: (n, 2, N+1) standard normal
+    draws (or an empty array: no noise), scaled by ``sigma = (sigma_p, sigma_v)``.  Every
+    ``record_every``-th sample and the last one (``N``) go to row ``j`` (then ``j += 1``) of the
+    time-major records ``REC = (p, v, T[, p_meas, v_meas])``, each (K, n), and of ``SIGREC``
+    (K, signals, n) unless it has no rows (``simulate(signals=False)``).  Returns ``(j, k)``: ``k`` the
     first sample after which some vehicle's state is non-finite (or ``|v| > 1e6`` m/s;
     ``status[i] = k`` for those), else -1.
     """
-    n = W.shape[1]
-    p, v, effort, saturated, T_now = W[0], W[1], W[2], W[3], W[4]
+    n = status.shape[0]
+    nb = W.shape[0]
     noisy = noise.shape[0] > 0
-    # what the controller reads: the state, or the state plus the sensor noise
-    pm, vm = (W[5], W[6]) if noisy else (p, v)
     h = Ts / substeps
     constant_r = r.shape[0] == 1
     keep_signals = SIGREC.shape[0] > 0
     for k in range(k0, k1):
         rk = r[0] if constant_r else r[k]
         record = k % record_every == 0 or k == N
-        sig = SIGREC[j] if record and keep_signals else SIG
         # int |T| dt and the time at the limit are summed over the samples 0 .. N-1 (T held over a sample)
         live = 1.0 if k < N else 0.0
-        if noisy:
-            for i in range(n):
-                pm[i] = p[i] + sigma[0] * noise[i, 0, k]
-                vm[i] = v[i] + sigma[1] * noise[i, 1, k]
-        for i in range(n):
-            # the plant saturates thrust at its own T_max
-            T = _sat(law(g, lane(S, i), pm[i], vm[i], rk, lane(sig, i)), plant[_TMAX, i])
-            T_now[i] = T
-            a = abs(T)
-            effort[i] += a * Ts * live
-            saturated[i] += Ts * live if a >= plant[_TMAX, i] * (1.0 - 1e-9) else 0.0
+        for b in range(nb):
+            o = b * BLOCK
+            w, q, s, sig = W[b], plant[b], S[b], SIG[b]
+            if noisy:
+                for l in range(min(BLOCK, n - o)):
+                    x = block_lane(w, l)
+                    x[_PM] = x[_P] + sigma[0] * noise[o + l, 0, k]
+                    x[_VM] = x[_V] + sigma[1] * noise[o + l, 1, k]
+            for l in range(min(BLOCK, n - o)):
+                x = block_lane(w, l)
+                T_max = block_lane(q, l)[_TMAX]
+                # what the controller reads: the state, or the state plus the sensor noise (rows read at fixed
+                # offsets, then one kept: a row chosen at run time would cost the loop its SIMD)
+                p, v, p_meas, v_meas = x[_P], x[_V], x[_PM], x[_VM]
+                pm, vm = (p_meas, v_meas) if noisy else (p, v)
+                # the plant saturates thrust at its own T_max
+                T = _sat(law(g, block_lane(s, l), pm, vm, rk, block_lane(sig, l)), T_max)
+                x[_T] = T
+                a = abs(T)
+                x[_EFFORT] = x[_EFFORT] + a * Ts * live
+                x[_SATURATED] = x[_SATURATED] + (Ts * live if a >= T_max * (1.0 - 1e-9) else 0.0)
         if record:
-            for c in range(REC.shape[0]):
-                row = W[c if c < 2 else c + 2]     # p, v, then T_now, pm, vm
-                for i in range(n):
-                    REC[c, j, i] = row[i]
+            for b in range(nb):
+                o = b * BLOCK
+                m = min(BLOCK, n - o)
+                for c in range(REC.shape[0]):
+                    row = _RECORDED[c]
+                    for l in range(m):
+                        REC[c, j, o + l] = W[b, row, l]
+                if keep_signals:
+                    for c in range(SIG.shape[1]):
+                        for l in range(m):
+                            SIGREC[j, c, o + l] = SIG[b, c, l]
             j += 1
         if k == N:
             break
         # zero-order hold: T is constant over the sample
         finite = True
         for _ in range(substeps):
-            for i in range(n):
-                pi, vi = rk4_step(p[i], v[i], T_now[i], h, plant[_B, i], plant[_C1, i], plant[_C2, i], plant[_VC, i])
-                p[i] = pi
-                v[i] = vi
-                # abs(v) < 1e6 is False for NaN and inf too
-                finite &= (abs(vi) < 1e6) & (abs(pi) < 1e300)
+            for b in range(nb):
+                w, q = W[b], plant[b]
+                for l in range(min(BLOCK, n - b * BLOCK)):
+                    x = block_lane(w, l)
+                    c = block_lane(q, l)
+                    pi, vi = rk4_step(x[_P], x[_V], x[_T], h, c[_B], c[_C1], c[_C2], c[_VC])
+                    x[_P] = pi
+                    x[_V] = vi
+                    # abs(v) < 1e6 is False for NaN and inf too
+                    finite &= (abs(vi) < 1e6) & (abs(pi) < 1e300)
         if not finite:
-            for i in range(n):
-                if not (abs(v[i]) < 1e6 and abs(p[i]) < 1e300):
-                    status[i] = k + 1
+            for b in range(nb):
+                for l in range(min(BLOCK, n - b * BLOCK)):
+                    pi, vi = W[b, _P, l], W[b, _V, l]
+                    if not (abs(vi) < 1e6 and abs(pi) < 1e300):
+                        status[b * BLOCK + l] = k + 1
             return j, k + 1
     return j, -1
+
+
+def _to_blocks(a, nb):
+    """``(rows, n)`` -> ``(nb, rows, BLOCK)``: vehicle ``i`` at ``[i // BLOCK, :, i % BLOCK]``."""
+    rows, n = a.shape
+    out = np.zeros((nb, rows, BLOCK))
+    full = n // BLOCK
+    if full:
+        out[:full] = a[:, :full * BLOCK].reshape(rows, full, BLOCK).transpose(1, 0, 2)
+    if full < nb:
+        out[full, :, :n - full * BLOCK] = a[:, full * BLOCK:]
+    return out
+
+
+def _from_blocks(a, n):
+    """``(nb, rows, BLOCK)`` -> ``(rows, n)`` (a copy)."""
+    nb, rows, _ = a.shape
+    return a.transpose(1, 0, 2).reshape(rows, nb * BLOCK)[:, :n]
 
 
 def _inlined(law):
@@ -668,8 +713,11 @@ def _plant_columns(plant):
         cols = np.empty((5, nv))
         cols[_B], cols[_C1], cols[_C2] = unit_mass(plant.m, plant.mu1, plant.mu2, plant.alpha)
         cols[_VC], cols[_TMAX] = plant.v_c, plant.T_max
-        cols.setflags(write=False)
-        got = (cols, float(np.max(plant.max_speed)), {})
+        # the compiled loop's layout: blocks of BLOCK vehicles (_advance)
+        blocks = _to_blocks(cols, -(-nv // BLOCK))
+        for a in (cols, blocks):
+            a.setflags(write=False)
+        got = (cols, blocks, float(np.max(plant.max_speed)), {})
         if len(_PLANTS) >= 64:
             _PLANTS.pop(next(iter(_PLANTS)))
         _PLANTS[id(plant)] = (weakref.ref(plant), got)
@@ -826,7 +874,7 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
     K = N // record_every + 1 + (1 if N % record_every else 0)
     _check_memory(controller, builtin, nv, K, N, noisy, callable(reference), record_every, signals)
     r_all = _reference_samples(reference, N, Ts)
-    plant_cols, max_speed, substeps_of = _plant_columns(plant)
+    plant_cols, plant_blocks, max_speed, substeps_of = _plant_columns(plant)
     if not substeps:
         key = (Ts, v0_max)
         substeps = substeps_of.get(key) or substeps_of.setdefault(key, _auto_substeps(plant, Ts, v0_max, max_speed))
@@ -835,7 +883,7 @@ def simulate(controller: Controller, plant: VehicleParams, reference=1.0, t_fina
 
     controller.reset()
     if builtin:
-        res, failure = _run_compiled(controller, plant_cols, X0, r_all, N, noise_arr, sig_arr, substeps, Ts,
+        res, failure = _run_compiled(controller, plant_blocks, nv, X0, r_all, N, noise_arr, sig_arr, substeps, Ts,
                                      record_every, K, batch, progress, signals)
     else:
         res, failure = _run_python(controller, plant_cols, X0, r_all, N, noise_arr, sig_arr, substeps, Ts,
@@ -923,17 +971,23 @@ def _check_memory(controller, builtin, nv, K, N, noisy, callable_reference, reco
 _READY: set = set()         # the compiled loops this process has compiled or loaded
 
 
-def _run_compiled(ctrl, plant_cols, X0, r_all, N, noise_arr, sigma, substeps, Ts, record_every, K, batch,
+def _run_compiled(ctrl, plant_blocks, nv, X0, r_all, N, noise_arr, sigma, substeps, Ts, record_every, K, batch,
                   progress, keep_signals=True):
-    nv = plant_cols.shape[1]
+    nb = plant_blocks.shape[0]
     ns = ctrl._n_signals
-    # the controller's memory, one column per vehicle; one vehicle runs on the controller's own (a view)
-    S = ctrl._s.reshape(-1, 1) if not batch else np.repeat(ctrl._s[:, None], nv, axis=1)
-    W = np.zeros((7, nv))
-    W[0], W[1] = X0
+    # the per-vehicle arrays in blocks of BLOCK vehicles (_advance): the controller's memory (its own for
+    # every vehicle of a batch), the signals of the current sample, the state
+    S = np.empty((nb, ctrl._s.size, BLOCK))
+    S[...] = ctrl._s[None, :, None]
+    W = np.zeros((nb, 7, BLOCK))
+    p0, v0 = X0
+    if type(p0) is float and type(v0) is float:
+        W[:, _P], W[:, _V] = p0, v0
+    else:
+        W[:, _P:_V + 1] = _to_blocks(np.stack([np.broadcast_to(p0, (nv,)), np.broadcast_to(v0, (nv,))]), nb)
+    SIG = np.empty((nb, ns, BLOCK))
     REC = np.empty((5 if noise_arr is not None else 3, K, nv))
-    # no rows: the loop writes every sample's signals to SIG only
-    SIG, SIGREC = np.empty((ns, nv)), np.empty((K if keep_signals else 0, ns, nv))
+    SIGREC = np.empty((K if keep_signals else 0, ns, nv))
     status = np.empty(nv, dtype=np.int64)
     status.fill(-1)
     noise = _NO_NOISE if noise_arr is None else noise_arr
@@ -941,7 +995,7 @@ def _run_compiled(ctrl, plant_cols, X0, r_all, N, noise_arr, sigma, substeps, Ts
     # the constants as a tuple: values the compiler holds in registers, so that a law's options (anti-windup
     # variant, dirty derivative, ...) are known not to change in the loop over the vehicles
     g = tuple(ctrl._g.tolist())
-    args = [g, S, SIG, SIGREC, REC, W, plant_cols, r_all, noise, sigma, status, 0, 0, N, substeps, Ts,
+    args = [g, S, SIG, SIGREC, REC, W, plant_blocks, r_all, noise, sigma, status, 0, 0, N, substeps, Ts,
             record_every, 0]
     if run not in _READY:       # (run.signatures would cost 60 us per call)
         _first_compile(run, args, ctrl)
@@ -949,10 +1003,12 @@ def _run_compiled(ctrl, plant_cols, X0, r_all, N, noise_arr, sigma, substeps, Ts
     j, fail = _in_slices(run, args, N, nv * substeps, progress, lambda: _what(ctrl, nv, N))
     # the controller keeps its memory at the end of the run (as after calling update() in a loop)
     if batch:
-        ctrl._S = np.ascontiguousarray(S.T)
+        ctrl._S = np.ascontiguousarray(_from_blocks(S, nv).T)
+    else:
+        ctrl._s[:] = S[0, :, 0]
     if fail >= 0:
         return None, (fail, np.flatnonzero(status >= 0))
-    last = SIGREC[K - 1] if keep_signals else SIG
+    last = SIGREC[K - 1] if keep_signals else _from_blocks(SIG, nv)
     ctrl.signals = ctrl._unpack(last if batch else last[:, 0])
     signals, i = {}, 0
     for name, comps in (ctrl._layout if keep_signals else ()):
@@ -963,7 +1019,8 @@ def _run_compiled(ctrl, plant_cols, X0, r_all, N, noise_arr, sigma, substeps, Ts
         signals[name] = a if batch else a[0]
         i += max(1, comps)
     # (K, n) records -> (n, K) views
-    out = {"p": REC[0].T, "v": REC[1].T, "T": REC[2].T, "effort": W[2], "saturated": W[3]}
+    out = {"p": REC[0].T, "v": REC[1].T, "T": REC[2].T, "effort": W[:, _EFFORT].reshape(-1)[:nv],
+           "saturated": W[:, _SATURATED].reshape(-1)[:nv]}
     if noise_arr is not None:
         out["pm"], out["vm"] = REC[3].T, REC[4].T
     if not batch:
