@@ -237,17 +237,22 @@ def _advance(law, g, S, SIG, SIGREC, REC, W, plant, r, noise, sigma, status, k0,
                 x[_EFFORT] = x[_EFFORT] + a * Ts * live
                 x[_SATURATED] = x[_SATURATED] + (Ts * live if a >= T_max * (1.0 - 1e-9) else 0.0)
         if record:
-            for b in range(nb):
-                o = b * BLOCK
-                m = min(BLOCK, n - o)
-                for c in range(REC.shape[0]):
-                    row = _RECORDED[c]
-                    for l in range(m):
-                        REC[c, j, o + l] = W[b, row, l]
-                if keep_signals:
-                    for c in range(SIG.shape[1]):
-                        for l in range(m):
-                            SIGREC[j, c, o + l] = SIG[b, c, l]
+            for c in range(REC.shape[0]):
+                dst = REC[c, j]
+                row = _RECORDED[c]
+                for b in range(nb):
+                    o = b * BLOCK
+                    src = W[b, row]
+                    for l in range(min(BLOCK, n - o)):
+                        dst[o + l] = src[l]
+            if keep_signals:
+                for c in range(SIG.shape[1]):
+                    dst = SIGREC[j, c]
+                    for b in range(nb):
+                        o = b * BLOCK
+                        src = SIG[b, c]
+                        for l in range(min(BLOCK, n - o)):
+                            dst[o + l] = src[l]
             j += 1
         if k == N:
             break
