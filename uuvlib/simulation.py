@@ -236,7 +236,15 @@ def _advance(law, g, S, SIG, SIGREC, REC, W, plant, r, noise, sigma, status, k0,
                 a = abs(T)
                 x[_EFFORT] = x[_EFFORT] + a * Ts * live
                 x[_SATURATED] = x[_SATURATED] + (Ts * live if a >= T_max * (1.0 - 1e-9) else 0.0)
-        if record:
+        if record and n == 1:
+            # one vehicle (a single run): element by element, without a loop over the vehicles to set up
+            for c in range(REC.shape[0]):
+                REC[c, j, 0] = W[0, _RECORDED[c], 0]
+            if keep_signals:
+                for c in range(SIG.shape[1]):
+                    SIGREC[j, c, 0] = SIG[0, c, 0]
+            j += 1
+        elif record:
             for c in range(REC.shape[0]):
                 dst = REC[c, j]
                 row = _RECORDED[c]
