@@ -1,8 +1,8 @@
 """benchmarks/law_cost.py times the laws themselves: its loop gives the thrust that ``update`` gives.
 
 The benchmark cuts ``uv.simulate``'s batch loop down to the law (the same inlined law, the
-memory layout ``S[slot, vehicle]``); its figures mean something only if that loop runs each law,
-options and memory included, as the controller does.
+memory layout in blocks ``S[block, slot, vehicle]``); its figures mean something only if that
+loop runs each law, options and memory included, as the controller does.
 """
 
 import pathlib
