@@ -185,6 +185,17 @@ _RECORDED = (_P, _V, _T, _PM, _VM)
 
 
 @njit(inline=True)
+def _record_row(dst, X, row, n):
+    """``dst[i] = X[i // BLOCK, row, i % BLOCK]`` for the ``n`` vehicles: one row of a blocked array into
+    one row of the records."""
+    for b in range(X.shape[0]):
+        o = b * BLOCK
+        src = X[b, row]
+        for l in range(min(BLOCK, n - o)):
+            dst[o + l] = src[l]
+
+
+@njit(inline=True)
 def _advance(law, g, S, SIG, SIGREC, REC, W, plant, r, noise, sigma, status, k0, k1, N, substeps, Ts, record_every, j):
     """Samples ``k0 .. k1-1`` of ``n`` vehicles with the same ``law`` and constants ``g``: time outside,
     vehicles inside, so that the compiler runs vehicles side by side (SIMD, and independent
@@ -236,31 +247,20 @@ def _advance(law, g, S, SIG, SIGREC, REC, W, plant, r, noise, sigma, status, k0,
                 a = abs(T)
                 x[_EFFORT] = x[_EFFORT] + a * Ts * live
                 x[_SATURATED] = x[_SATURATED] + (Ts * live if a >= T_max * (1.0 - 1e-9) else 0.0)
-        if record and n == 1:
-            # one vehicle (a single run): element by element, without a loop over the vehicles to set up
-            for c in range(REC.shape[0]):
-                REC[c, j, 0] = W[0, _RECORDED[c], 0]
-            if keep_signals:
-                for c in range(SIG.shape[1]):
-                    SIGREC[j, c, 0] = SIG[0, c, 0]
-            j += 1
-        elif record:
-            for c in range(REC.shape[0]):
-                dst = REC[c, j]
-                row = _RECORDED[c]
-                for b in range(nb):
-                    o = b * BLOCK
-                    src = W[b, row]
-                    for l in range(min(BLOCK, n - o)):
-                        dst[o + l] = src[l]
-            if keep_signals:
-                for c in range(SIG.shape[1]):
-                    dst = SIGREC[j, c]
-                    for b in range(nb):
-                        o = b * BLOCK
-                        src = SIG[b, c]
-                        for l in range(min(BLOCK, n - o)):
-                            dst[o + l] = src[l]
+        if record:
+            if n == 1:
+                # a single run: element by element (a view per record row costs more than its one element)
+                for c in range(REC.shape[0]):
+                    REC[c, j, 0] = W[0, _RECORDED[c], 0]
+                if keep_signals:
+                    for c in range(SIG.shape[1]):
+                        SIGREC[j, c, 0] = SIG[0, c, 0]
+            else:
+                for c in range(REC.shape[0]):
+                    _record_row(REC[c, j], W, _RECORDED[c], n)
+                if keep_signals:
+                    for c in range(SIG.shape[1]):
+                        _record_row(SIGREC[j, c], SIG, c, n)
             j += 1
         if k == N:
             break
@@ -1032,8 +1032,8 @@ def _run_compiled(ctrl, plant_blocks, nv, X0, r_all, N, noise_arr, sigma, subste
         signals[name] = a if batch else a[0]
         i += max(1, comps)
     # (K, n) records -> (n, K) views
-    out = {"p": REC[0].T, "v": REC[1].T, "T": REC[2].T, "effort": W[:, _EFFORT].reshape(-1)[:nv],
-           "saturated": W[:, _SATURATED].reshape(-1)[:nv]}
+    effort, saturated = _from_blocks(W[:, _EFFORT:_SATURATED + 1], nv)
+    out = {"p": REC[0].T, "v": REC[1].T, "T": REC[2].T, "effort": effort, "saturated": saturated}
     if noise_arr is not None:
         out["pm"], out["vm"] = REC[3].T, REC[4].T
     if not batch:
